@@ -1,6 +1,32 @@
-"""Scenario data: one typed, immutable model whatever the source format."""
+"""Scenario data: one typed, immutable model whatever the source format, its readers, writers,
+validation, and (from the synthetic module) generated sets, statistics and rendering."""
+
+from __future__ import annotations
+
+from typing import Any
 
 from .errors import ScenarioError
+from .io import find_scenario_files, iter_scenarios, load, load_all
 from .model import Lane, LaneType, MapData, ObjectType, Polyline, Scenario, Track
+from .scenarionet import write_scenarionet, write_scenarionet_dataset
+from .tfrecord import write_tfrecord
+from .validate import validate_scenario
 
-__all__ = ["Lane", "LaneType", "MapData", "ObjectType", "Polyline", "Scenario", "ScenarioError", "Track"]
+_LAZY = {"generate_set": ".synthetic", "scenario_stats": ".stats", "stats_table": ".stats", "render_scenario": ".render"}
+
+
+def __getattr__(name: str) -> Any:
+    """`generate_set`, `scenario_stats`, `stats_table`, `render_scenario` load on first use."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = [
+    "Lane", "LaneType", "MapData", "ObjectType", "Polyline", "Scenario", "ScenarioError", "Track",
+    "find_scenario_files", "generate_set", "iter_scenarios", "load", "load_all", "render_scenario",
+    "scenario_stats", "stats_table", "validate_scenario", "write_scenarionet", "write_scenarionet_dataset",
+    "write_tfrecord",
+]

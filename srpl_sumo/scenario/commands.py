@@ -1,0 +1,121 @@
+"""`srpl-sumo validate | stats | render | generate`: the scenario stage's command-line contract.
+
+Refusals are one stderr line each (`PATH: FIELD: reason`), never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import ScenarioError
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("validate", help="check that scenario files (or folders of them) can be driven")
+    p.add_argument("paths", nargs="+", metavar="PATH")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("stats", help="complexity statistics per set (parent folder) and overall")
+    p.add_argument("paths", nargs="+", metavar="PATH")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=cmd_stats)
+
+    p = sub.add_parser("render", help="bird's-eye PNG of one scenario")
+    p.add_argument("scenario", metavar="SCENARIO")
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("generate", help="write a seeded synthetic scenario set as ScenarioNet pickles")
+    p.add_argument("--flavour", required=True, choices=("womd-like", "nuplan-like"))
+    p.add_argument("--count", required=True, type=_positive_int)
+    p.add_argument("--seed", required=True, type=int)
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=cmd_generate)
+
+
+def _positive_int(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError("must be >= 1")
+    return v
+
+
+def _refuse(message: object) -> None:
+    print(" ".join(str(message).split()), file=sys.stderr)
+
+
+def _loaded(paths: list[str]):
+    from .io import iter_scenarios
+
+    ok, failed = [], 0
+    for path, s in iter_scenarios(paths):
+        if isinstance(s, ScenarioError):
+            _refuse(s)
+            failed += 1
+        else:
+            ok.append((path, s))
+    return ok, failed
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .io import iter_scenarios
+
+    failed = 0
+    try:
+        for path, s in iter_scenarios(args.paths):
+            if isinstance(s, ScenarioError):
+                _refuse(s)
+                failed += 1
+            else:
+                print(f"{path}: ok: {s.scenario_id} ({s.dataset}, {s.num_steps} steps of {s.dt_s:g} s, "
+                      f"{len(s.tracks)} tracks, {len(s.map.lanes)} lanes, ego {s.ego_id}"
+                      f"{' by rule' if s.ego_chosen_by_rule else ''})")
+    except Exception as e:  # noqa: BLE001 -- never a traceback on the command line
+        _refuse(f"validate: {type(e).__name__}: {e}")
+        return 1
+    return 1 if failed else 0
+
+
+def cmd_stats(args: argparse.Namespace) -> int:
+    from .stats import stats_table
+
+    loaded, failed = _loaded(args.paths)
+    if not loaded:
+        _refuse("stats: no valid scenarios")
+        return 1
+    sets: dict[str, list] = {}
+    for path, s in loaded:
+        sets.setdefault(path.parent.name or str(path.parent), []).append(s)
+    table = stats_table(sets)
+    if args.json:
+        print(json.dumps(json.loads(table.to_json(orient="index")), indent=2))
+    else:
+        print(table.to_string(float_format=lambda v: f"{v:.2f}"))
+    return 1 if failed else 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .io import load
+    from .render import render_scenario
+
+    try:
+        s = load(args.scenario)
+    except ScenarioError as e:
+        _refuse(e)
+        return 1
+    out = render_scenario(s, Path(args.out))
+    print(out)
+    return 0
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from .scenarionet import write_scenarionet_dataset
+    from .synthetic import generate_set
+
+    scenarios = generate_set(args.flavour, args.count, args.seed)
+    for path in write_scenarionet_dataset(scenarios, Path(args.out)):
+        print(path)
+    return 0
