@@ -1,0 +1,10 @@
+"""The Gymnasium env on SUMO: scenario driving task, reward/cost, wrappers, resilient vector env."""
+
+from .driving_env import DrivingConfig, ScenarioDrivingEnv
+from .registration import ENV_ID, register_envs
+from .reward import RewardConfig
+from .vector import make_vector_env
+from .wrappers import LidarNoise, SafetyGymWrapper
+
+__all__ = ["DrivingConfig", "ENV_ID", "LidarNoise", "RewardConfig", "SafetyGymWrapper", "ScenarioDrivingEnv",
+           "make_vector_env", "register_envs"]

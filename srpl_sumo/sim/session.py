@@ -1,0 +1,186 @@
+"""The one SUMO of this process: started once, reloaded per scenario with an explicit seed.
+
+libsumo runs a single simulation per process, so a session is a process-wide handle: `libsumo.start`
+on the first load, `libsumo.load` (much cheaper than a restart) on every later one. Every libsumo
+error raised inside a step becomes a `SimulationError` naming the scenario, so the env can end that
+episode and carry on.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import xml.parsers.expat
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import libsumo
+
+TraCIException = libsumo.TraCIException
+
+
+class SimulationError(RuntimeError):
+    """SUMO failed during an episode; `str(e)` is one line naming the scenario and the SUMO message."""
+
+    def __init__(self, scenario: str, what: str, reason: object) -> None:
+        self.scenario = scenario
+        self.what = what
+        super().__init__(" ".join(f"{scenario}: {what}: {reason}".split()))
+
+
+@dataclass(frozen=True)
+class SumoOptions:
+    """The SUMO options that matter for the co-simulation (see SUMO_NOTES.md)."""
+
+    step_length_s: float = 0.1
+    """Simulation step, the log rate."""
+    collision_action: str = "warn"
+    """What SUMO does on its own collisions; the env computes crashes itself, so nothing is removed."""
+    time_to_teleport_s: float = -1.0
+    """-1: a jammed vehicle waits instead of jumping ahead."""
+    extra_args: tuple[str, ...] = ()
+    """Further `--option value` arguments appended verbatim (argument list, never a shell string)."""
+
+    def __post_init__(self) -> None:
+        if not self.step_length_s > 0:
+            raise ValueError(f"step_length_s: must be > 0, got {self.step_length_s}")
+        if self.collision_action not in ("none", "warn", "teleport", "remove"):
+            raise ValueError(f"collision_action: unknown action {self.collision_action!r}")
+
+
+def sumo_command(net_file: str | os.PathLike, route_files: Sequence[str | os.PathLike], seed: int,
+                 options: SumoOptions) -> list[str]:
+    """The complete SUMO argument list (without the binary) for one scenario."""
+    args = ["-n", os.fspath(net_file)]
+    if route_files:
+        args += ["-r", ",".join(os.fspath(p) for p in route_files)]
+    args += [
+        "--seed", str(int(seed)),
+        "--step-length", repr(float(options.step_length_s)),
+        "--default.action-step-length", repr(float(options.step_length_s)),
+        "--collision.action", options.collision_action,
+        "--collision.check-junctions", "true",
+        "--collision.mingap-factor", "0",
+        "--time-to-teleport", repr(float(options.time_to_teleport_s)),
+        "--no-step-log", "true",
+        "--no-warnings", "true",
+        "--duration-log.disable", "true",
+        "--xml-validation", "never",
+        "--xml-validation.net", "never",
+        "--xml-validation.routes", "never",
+        "--save-state.rng", "true",
+        "--begin", "0",
+    ]
+    return args + list(options.extra_args)
+
+
+_ACTIVE: "SumoSession | None" = None
+_CHECKED: set[tuple[str, int, int]] = set()
+
+
+def check_input_file(path: str | os.PathLike, what: str) -> None:
+    """Fail cleanly on a missing or malformed XML input: libsumo 1.28 segfaults on malformed XML.
+
+    Each (file, size, mtime) is parsed once per process (expat, C speed), so resets stay cheap.
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as e:
+        raise SimulationError(str(p), what, f"not readable: {e.strerror or e}") from None
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    if key in _CHECKED:
+        return
+    parser = xml.parsers.expat.ParserCreate()
+    try:
+        with open(p, "rb") as f:
+            parser.ParseFile(f)
+    except xml.parsers.expat.ExpatError as e:
+        raise SimulationError(str(p), what, f"malformed XML: {e}") from None
+    except OSError as e:
+        raise SimulationError(str(p), what, f"not readable: {e.strerror or e}") from None
+    _CHECKED.add(key)
+
+
+class SumoSession:
+    """Process-wide handle on libsumo; every SUMO call of the project goes through `self.sumo`."""
+
+    def __init__(self, options: SumoOptions | None = None) -> None:
+        self.options = options or SumoOptions()
+        self.scenario = ""
+        self.loads = 0
+        self.rewinds = 0
+        self.sumo = libsumo
+        self._loaded_key: tuple | None = None
+        self._state_dir: str | None = None
+
+    @property
+    def started(self) -> bool:
+        return _ACTIVE is self
+
+    def load(self, net_file: str | os.PathLike, route_files: Sequence[str | os.PathLike], seed: int,
+             scenario: str = "") -> None:
+        """Load a scenario (starting SUMO on first use); `seed` makes the run reproducible.
+
+        Always a full `libsumo.load`: restoring a saved state (`simulation.loadState`) did not give
+        back the same run after TraCI-added vehicles (measured), so every episode starts from the files.
+        """
+        global _ACTIVE
+        self.scenario = scenario or Path(net_file).stem
+        key = (os.fspath(net_file), tuple(os.fspath(p) for p in route_files), int(seed))
+        self._loaded_key = None
+        check_input_file(net_file, "net_file")
+        for route_file in route_files:
+            check_input_file(route_file, "route_file")
+        args = sumo_command(net_file, route_files, seed, self.options)
+        try:
+            if _ACTIVE is None:
+                libsumo.start(["sumo"] + args)
+            else:
+                if _ACTIVE is not self:  # another handle in this process: take over its SUMO
+                    _ACTIVE._loaded_key = None
+                libsumo.load(args)
+            _ACTIVE = self
+        except (TraCIException, libsumo.FatalTraCIError) as e:
+            raise SimulationError(self.scenario, "load", e) from None
+        self._loaded_key = key
+        self.loads += 1
+
+    @property
+    def _state_file(self) -> str:
+        if self._state_dir is None:
+            self._state_dir = tempfile.mkdtemp(prefix="srpl_sumo_state_")
+        return os.path.join(self._state_dir, "start.xml")
+
+    def step(self) -> None:
+        """One simulation step; a SUMO failure becomes a `SimulationError`."""
+        try:
+            libsumo.simulationStep()
+        except (TraCIException, libsumo.FatalTraCIError) as e:
+            raise SimulationError(self.scenario, "simulationStep", e) from None
+
+    @property
+    def time_s(self) -> float:
+        return libsumo.simulation.getTime()
+
+    def close(self) -> None:
+        """Shut SUMO down; a later `load` starts a fresh one."""
+        global _ACTIVE
+        if _ACTIVE is self:
+            try:
+                libsumo.close()
+            except (TraCIException, libsumo.FatalTraCIError):
+                pass
+            _ACTIVE = None
+        self._loaded_key = None
+        if self._state_dir is not None:
+            shutil.rmtree(self._state_dir, ignore_errors=True)
+            self._state_dir = None
+
+    def __enter__(self) -> "SumoSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
