@@ -1,0 +1,89 @@
+"""How good is the S2C model: top-1 accuracy, expected calibration error, and a per-episode picture."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _check(probs: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    p = np.asarray(probs, dtype=np.float64)
+    y = np.asarray(labels, dtype=np.int64)
+    if p.ndim != 2 or y.shape != (p.shape[0],):
+        raise ValueError(f"expected probs (N, n_bins) and labels (N,), got {p.shape} and {y.shape}")
+    return p, y
+
+
+def top1_accuracy(probs: np.ndarray, labels: np.ndarray) -> float:
+    """Fraction of states whose most likely bin is the true bin (NaN when there are none)."""
+    p, y = _check(probs, labels)
+    if y.size == 0:
+        return float("nan")
+    return float(np.mean(p.argmax(axis=1) == y))
+
+
+def expected_calibration_error(probs: np.ndarray, labels: np.ndarray, n_conf_bins: int = 10) -> float:
+    """Top-label ECE: sum over equal-width confidence bins of |B|/N * |accuracy(B) - mean confidence(B)|.
+
+    A confidence of exactly 1 falls in the last bin; bins are (k/M, (k+1)/M] as in Guo et al. (2017).
+    """
+    p, y = _check(probs, labels)
+    if n_conf_bins < 1:
+        raise ValueError(f"n_conf_bins must be >= 1, got {n_conf_bins}")
+    if y.size == 0:
+        return float("nan")
+    confidence = p.max(axis=1)
+    correct = (p.argmax(axis=1) == y).astype(np.float64)
+    which = np.clip(np.ceil(confidence * n_conf_bins).astype(np.int64) - 1, 0, n_conf_bins - 1)
+    gap = np.bincount(which, weights=correct - confidence, minlength=n_conf_bins)
+    return float(np.sum(np.abs(gap)) / y.size)
+
+
+def plot_episode_prediction(probs: np.ndarray, true_bins: np.ndarray, path: str | Path, *, bin_size: int = 2,
+                            costs: np.ndarray | None = None, title: str | None = None) -> tuple[Path, Path]:
+    """Heat map of the predicted bin distribution over one episode's steps, with the true bin on top.
+
+    Writes `path` with suffix .png and .pdf (atomically); returns both paths. Censored steps (bin -1) are
+    left out of the true-bin line; steps with a cost are marked along the bottom.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..utils.io import atomic_write
+
+    p = np.asarray(probs, dtype=np.float64)
+    y = np.asarray(true_bins, dtype=np.int64)
+    if p.ndim != 2 or y.shape != (p.shape[0],):
+        raise ValueError(f"plot_episode_prediction: expected probs (T, n_bins) and true_bins (T,), "
+                         f"got {p.shape} and {y.shape}")
+    n_steps, n_bins = p.shape
+    fig, ax = plt.subplots(figsize=(max(6.0, min(16.0, n_steps / 20)), 4.0))
+    image = ax.imshow(p.T, origin="lower", aspect="auto", cmap="viridis", vmin=0.0, vmax=max(float(p.max()), 1e-6),
+                      extent=(-0.5, n_steps - 0.5, -0.5, n_bins - 0.5), interpolation="nearest")
+    steps = np.arange(n_steps)
+    known = y >= 0
+    ax.plot(steps[known], y[known], color="tab:red", lw=1.2, marker=".", ms=2, ls="-", label="true bin")
+    ax.plot(steps, p.argmax(axis=1), color="white", lw=0.8, ls="--", label="predicted (argmax)")
+    if costs is not None:
+        c = np.asarray(costs).reshape(-1)
+        hit = np.flatnonzero(c > 0)
+        ax.scatter(hit, np.full(hit.shape, -0.3), marker="|", color="tab:orange", s=40, label="cost > 0")
+    ax.set_xlabel("env step")
+    ax.set_ylabel(f"steps-to-cost bin ({bin_size} steps each)")
+    ax.set_xlim(-0.5, n_steps - 0.5)
+    ax.set_ylim(-0.8, n_bins - 0.5)
+    ax.set_title(title or "S2C predicted distribution along one episode")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, fontsize=8, frameon=False)
+    fig.colorbar(image, ax=ax, label="P(bin | state)")
+    fig.tight_layout()
+    stem = Path(path).with_suffix("")
+    out = []
+    for suffix in (".png", ".pdf"):
+        target = stem.with_suffix(suffix)
+        atomic_write(target, lambda tmp, s=suffix: fig.savefig(tmp, format=s[1:], dpi=150))
+        out.append(target)
+    plt.close(fig)
+    return out[0], out[1]
