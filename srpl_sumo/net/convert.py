@@ -31,7 +31,7 @@ from .plainxml import restore_lane_shapes, write_plain_xml
 from .routes import write_route_file
 from .settings import CONVERTER_VERSION, NetSettings
 from .tls import traffic_light_nodes
-from .traffic import VehiclePlan, plan_traffic
+from .traffic import VehiclePlan, connection_shapes, plan_traffic
 
 NET_NAME = "network.net.xml"
 ROUTE_NAME = "routes.rou.xml"
@@ -154,11 +154,12 @@ def _build(scenario: Scenario, s: NetSettings, out: Path) -> None:
     t = time.perf_counter()
     net = sumolib.net.readNet(str(out / NET_NAME), withInternal=True)
     lane_map, geometry = geometry_check(graph, plan, net)
+    connections = connection_shapes(net)
     seconds["geometry_check"] = time.perf_counter() - t
 
     t = time.perf_counter()
     net = sumolib.net.readNet(str(out / NET_NAME), withInternal=False)  # routes hold normal edges only
-    plans, ego_plan = plan_traffic(scenario, net, drivable, s)
+    plans, ego_plan = plan_traffic(scenario, net, drivable, s, connections)
     write_route_file(out / ROUTE_NAME, plans, ego_plan)
     seconds["traffic"] = time.perf_counter() - t
     seconds["total"] = time.perf_counter() - t0
@@ -278,6 +279,11 @@ def _report(scenario: Scenario, graph: LaneGraph, plan: NetworkPlan, net, messag
                      "ego_inside_fraction": ego_inside},
         "vehicles": len(plans), **{f"vehicles_{k}": v for k, v in kinds.items()},
         "vehicles_routed": sum(p.route_id is not None for p in plans),
+        "vehicles_moving_routed": sum(p.route_id is not None for p in plans if p.kind == "moving"),
+        "vehicles_connected_low_fit": sum(p.route_connected and p.route_id is None for p in plans),
+        "route_fit_median": float(np.median([p.route_fit for p in plans if p.route_id])) if any(
+            p.route_id for p in plans) else 0.0,
+        "ego_route_fit": ego_plan.route_fit if ego_plan else 0.0,
         "ego_routed": bool(ego_plan and ego_plan.route_id),
         "netconvert": messages, "seconds": {k: round(v, 4) for k, v in seconds.items()},
     }

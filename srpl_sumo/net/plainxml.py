@@ -141,5 +141,73 @@ def restore_lane_shapes(net_file: Path, plan: NetworkPlan) -> int:
         restored += 1
         return f'<lane id="{m.group(1)}"{attrs}{m.group(3)}>'
 
-    atomic_write_text(net_file, _LANE_TAG.sub(fix, text))
+    text = _LANE_TAG.sub(fix, text)
+    internal = _internal_shapes(text)
+
+    def fix_internal(m: re.Match) -> str:
+        nonlocal restored
+        xy = internal.get(m.group(1))
+        if xy is None:
+            return m.group(0)
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        attrs = re.sub(r' length="[^"]*"', f' length="{max(length, 0.1):.2f}"', m.group(2))
+        attrs = re.sub(r' shape="[^"]*"', f' shape="{shape_attr(xy)}"', attrs)
+        restored += 1
+        return f'<lane id="{m.group(1)}"{attrs}{m.group(3)}>'
+
+    atomic_write_text(net_file, _INTERNAL_LANE_TAG.sub(fix_internal, text))
     return restored
+
+
+_INTERNAL_LANE_TAG = re.compile(r'<lane id="(:[^"]+)"([^>]*?)(/?)>')
+_CONNECTION_TAG = re.compile(r"<connection ([^>]*?)/?>")
+_ATTR = re.compile(r'(\w+)="([^"]*)"')
+
+
+def _parse_shape(text: str) -> np.ndarray:
+    return np.array([[float(v) for v in p.split(",")[:2]] for p in text.split()], dtype=np.float64)
+
+
+def _split_at_lengths(xy: np.ndarray, lengths: list[float]) -> list[np.ndarray]:
+    """Cut a polyline into pieces whose lengths are proportional to `lengths`."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    total = float(sum(lengths))
+    cuts = [s[-1] * c / total for c in np.cumsum(lengths)[:-1]] if total > 0 else []
+    pieces, start = [], 0.0
+    for end in [*cuts, s[-1]]:
+        inside = (s > start + 1e-6) & (s < end - 1e-6)
+        p0 = [np.interp(start, s, xy[:, 0]), np.interp(start, s, xy[:, 1])]
+        p1 = [np.interp(end, s, xy[:, 0]), np.interp(end, s, xy[:, 1])]
+        pieces.append(np.vstack([p0, xy[inside], p1]))
+        start = end
+    return pieces
+
+
+def _internal_shapes(net_text: str) -> dict[str, np.ndarray]:
+    """Internal lane id -> its piece of the custom (source) shape of the connection it belongs to.
+
+    netconvert cuts a custom connection shape where it meets its own (moved) lane ends and splits it at
+    internal junctions; the source shape is cut at the same length fractions and put back."""
+    lengths = {m.group(1): float(re.search(r' length="([^"]*)"', m.group(2)).group(1))
+               for m in _INTERNAL_LANE_TAG.finditer(net_text) if ' length="' in m.group(2)}
+    nxt: dict[str, str] = {}
+    heads: list[tuple[str, np.ndarray]] = []
+    for m in _CONNECTION_TAG.finditer(net_text):
+        a = dict(_ATTR.findall(m.group(1)))
+        via = a.get("via")
+        if not via:
+            continue
+        if a.get("from", "").startswith(":"):
+            nxt[f"{a['from']}_{a.get('fromLane', '0')}"] = via
+        elif a.get("shape"):
+            heads.append((via, _parse_shape(a["shape"])))
+    out: dict[str, np.ndarray] = {}
+    for via, shape in heads:
+        chain = [via]
+        while chain[-1] in nxt and len(chain) < 8:
+            chain.append(nxt[chain[-1]])
+        if len(shape) < 2 or any(v not in lengths for v in chain):
+            continue
+        for v, piece in zip(chain, _split_at_lengths(shape, [lengths[v] for v in chain])):
+            out[v] = piece
+    return out

@@ -7,7 +7,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-CONVERTER_VERSION = "1"
+CONVERTER_VERSION = "2"
 """Bumped whenever the conversion changes its output for the same scenario and settings."""
 
 
@@ -57,8 +57,18 @@ class NetSettings:
     """Add data-marked driveways to the drivable area (WOMD marks them; vehicles park and turn there)."""
     match_step_stride: int = 3
     """Map matching uses every n-th valid position of a track."""
-    match_delta_m: float = 3.0
-    """Candidate lanes for a position lie within this distance (sumolib mapTrace `delta`)."""
+    match_delta_m: float = 8.0
+    """Candidate lanes for a position lie within this distance of it, measured to each lane (not to an
+    edge's centre line), so outer lanes of multi-lane edges and a neighbouring separate edge qualify."""
+    match_heading_deg: float = 60.0
+    """A lane heading more than this away from the vehicle's heading is no candidate for that position."""
+    route_fit_m: float = 4.5
+    """A logged position is explained by a route when it lies within this of the route's lanes or junction
+    connections (one wide lane over: a car that changed onto a separate parallel edge, or drives on a lane
+    the map leaves out, stays explained)..."""
+    route_min_fit: float = 0.5
+    """...and a connected route is used only when it explains at least this fraction of the valid positions
+    that lie on the lane network (positions in driveways or parking lots no route can explain)."""
     parked_displacement_m: float = 2.0
     """A vehicle whose valid positions span less than this is parked."""
     off_map_fraction: float = 0.5
@@ -73,7 +83,7 @@ class NetSettings:
     def __post_init__(self) -> None:
         positive = ("default_lane_width_m", "min_lane_width_m", "max_lane_width_m", "link_distance_m",
                     "heading_probe_m", "min_lane_length_m", "intersection_max_length_m", "group_lateral_tol_m", "group_width_tol_m",
-                    "group_end_tol_m", "match_delta_m", "netconvert_timeout_s")
+                    "group_end_tol_m", "match_delta_m", "route_fit_m", "netconvert_timeout_s")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"NetSettings.{name} must be > 0, got {getattr(self, name)!r}")
@@ -81,7 +91,7 @@ class NetSettings:
             raise ValueError("NetSettings.min_lane_width_m must not exceed max_lane_width_m")
         if not self.min_lane_width_m <= self.default_lane_width_m <= self.max_lane_width_m:
             raise ValueError("NetSettings.default_lane_width_m must lie within [min_lane_width_m, max_lane_width_m]")
-        for name in ("link_heading_deg", "group_heading_deg"):
+        for name in ("link_heading_deg", "group_heading_deg", "match_heading_deg"):
             if not 0 < getattr(self, name) < 90:
                 raise ValueError(f"NetSettings.{name} must be in (0, 90) degrees, got {getattr(self, name)!r}")
         for name in ("speed_floor_mps", "shoulder_reach_m", "drivable_margin_m", "drivable_close_m", "drivable_simplify_m",
@@ -90,6 +100,8 @@ class NetSettings:
                 raise ValueError(f"NetSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.match_step_stride < 1:
             raise ValueError(f"NetSettings.match_step_stride must be >= 1, got {self.match_step_stride!r}")
+        if not 0 <= self.route_min_fit <= 1:
+            raise ValueError(f"NetSettings.route_min_fit must be in [0, 1], got {self.route_min_fit!r}")
         if not 0 <= self.off_map_fraction <= 1:
             raise ValueError(f"NetSettings.off_map_fraction must be in [0, 1], got {self.off_map_fraction!r}")
 

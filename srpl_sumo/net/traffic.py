@@ -8,11 +8,13 @@ departure positions are of the front bumper: centre + length/2 * (cos h, sin h).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
 from ..scenario.model import ObjectType, Scenario, Track
 from .drivable import DrivableArea
+from .matching import LaneIndex, MatchSettings, match_path
 from .settings import NetSettings
 
 PLAN_KINDS = ("parked", "moving", "off_map")
@@ -41,6 +43,11 @@ class VehiclePlan:
     """Last valid step."""
     valid_fraction_on_road: float
     """Fraction of valid positions inside the drivable area."""
+    route_fit: float = 0.0
+    """Of the valid positions on the lane network (a lane heading their way within `match_delta_m`), the fraction within
+    `route_fit_m` of the route's lanes or junction connections; below `route_min_fit` the route is not used."""
+    on_network_fraction: float = 0.0
+    """Fraction of valid positions on the lane network (the rest: driveways, parking lots, unmapped road)."""
 
     def __post_init__(self) -> None:
         if self.kind not in PLAN_KINDS:
@@ -51,13 +58,15 @@ class VehiclePlan:
                 "route_edges": list(self.route_edges), "route_connected": self.route_connected,
                 "depart_step": self.depart_step, "depart_lane_id": self.depart_lane_id,
                 "depart_pos_m": self.depart_pos_m, "arrival_step": self.arrival_step,
-                "valid_fraction_on_road": self.valid_fraction_on_road}
+                "valid_fraction_on_road": self.valid_fraction_on_road, "route_fit": self.route_fit,
+                "on_network_fraction": self.on_network_fraction}
 
     @classmethod
     def from_json(cls, d: dict) -> VehiclePlan:
         return cls(str(d["track_id"]), str(d["kind"]), d["route_id"], tuple(d["route_edges"]), bool(d["route_connected"]),
                    int(d["depart_step"]), d["depart_lane_id"], float(d["depart_pos_m"]), int(d["arrival_step"]),
-                   float(d["valid_fraction_on_road"]))
+                   float(d["valid_fraction_on_road"]), float(d.get("route_fit", 0.0)),
+                   float(d.get("on_network_fraction", 0.0)))
 
 
 def front_bumper(track: Track, step: int) -> tuple[float, float]:
@@ -69,53 +78,62 @@ def front_bumper(track: Track, step: int) -> tuple[float, float]:
 def route_is_connected(net, edges: tuple[str, ...]) -> bool:  # net: sumolib.net.Net
     if not edges:
         return False
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in pairwise(edges):
         if net.getEdge(b) not in net.getEdge(a).getOutgoing():
             return False
     return True
 
 
-def match_track(track: Track, net, settings: NetSettings) -> tuple[str, ...]:
-    """Edges along a track's valid positions (sumolib mapTrace on every n-th valid sample)."""
-    import sumolib
-
+def match_track(track: Track, index: LaneIndex, settings: NetSettings) -> tuple[str, ...]:
+    """Connected edges along a track's valid positions (every n-th valid sample and the last)."""
     idx = np.flatnonzero(track.valid)
     if len(idx) < 2:
         return ()
     sample = idx[:: settings.match_step_stride]
     if sample[-1] != idx[-1]:
         sample = np.append(sample, idx[-1])
-    trace = [(float(track.x[i]), float(track.y[i])) for i in sample]
-    try:
-        edges = sumolib.route.mapTrace(trace, net, settings.match_delta_m, fillGaps=100.0, direction=True)
-    except Exception:  # sumolib raises on degenerate traces; an unmatched vehicle is replayed
-        return ()
-    out: list[str] = []
-    for e in edges:
-        eid = e.getID()
-        if not out or out[-1] != eid:
-            out.append(eid)
-    return tuple(out)
+    return match_path(track.xy[sample], track.heading[sample], index, _match_settings(settings))
 
 
-def repair_gaps(net, edges: tuple[str, ...], max_gap_m: float = 150.0) -> tuple[str, ...]:
-    """Splice the shortest network path into each break of a matched edge sequence (mapTrace skips
-    short edges between far-apart samples); a break with no path of at most `max_gap_m` stays."""
-    if len(edges) < 2:
-        return edges
-    out = [edges[0]]
-    for b in edges[1:]:
-        a = out[-1]
-        ea, eb = net.getEdge(a), net.getEdge(b)
-        if eb in ea.getOutgoing():
-            out.append(b)
-            continue
-        path, _ = net.getShortestPath(ea, eb, maxCost=max_gap_m + ea.getLength() + eb.getLength())
-        if path:
-            out.extend(e.getID() for e in path[1:])
-        else:
-            out.append(b)
-    return tuple(out)
+def _match_settings(s: NetSettings) -> MatchSettings:
+    return MatchSettings(radius_m=s.match_delta_m, heading_deg=s.match_heading_deg)
+
+
+def connection_shapes(net_with_internal) -> dict[tuple[str, str], list[np.ndarray]]:
+    """(from edge, to edge) -> shapes of the junction-internal lanes joining them."""
+    out: dict[tuple[str, str], list[np.ndarray]] = {}
+    for e in net_with_internal.getEdges(withInternal=False):
+        for lane in e.getLanes():
+            for c in lane.getOutgoing():
+                via = c.getViaLaneID()
+                hops = 0
+                while via and hops < 8:
+                    vl = net_with_internal.getLane(via)
+                    out.setdefault((e.getID(), c.getTo().getID()), []).append(np.asarray(vl.getShape())[:, :2])
+                    nxt = [o.getViaLaneID() for o in vl.getOutgoing() if o.getViaLaneID()]
+                    via = nxt[0] if nxt else ""
+                    hops += 1
+    return out
+
+
+def route_fit(track: Track, edges: tuple[str, ...], net, connections: dict[tuple[str, str], list[np.ndarray]],
+              index: LaneIndex, settings: NetSettings) -> tuple[float, float]:
+    """(fraction of the on-network valid positions within `route_fit_m` of the route, its lanes and
+    junction links; fraction of valid positions on the network)."""
+    import shapely
+
+    xy = track.xy[track.valid]
+    if not len(xy):
+        return 0.0, 0.0
+    on = index.on_network(xy, track.heading[track.valid], _match_settings(settings))
+    xy = xy[on]
+    if not edges or not len(xy):
+        return 0.0, float(on.mean())
+    lines = [np.asarray(lane.getShape())[:, :2] for e in edges for lane in net.getEdge(e).getLanes()]
+    for a, b in pairwise(edges):
+        lines.extend(connections.get((a, b), ()))
+    geom = shapely.MultiLineString([ln for ln in lines if len(ln) >= 2])
+    return float((shapely.distance(shapely.points(xy), geom) <= settings.route_fit_m).mean()), float(on.mean())
 
 
 def _depart(track: Track, step: int, net, first_edge: str) -> tuple[str | None, float]:
@@ -128,7 +146,8 @@ def _depart(track: Track, step: int, net, first_edge: str) -> tuple[str | None, 
     return (best[1], best[2]) if best else (None, 0.0)
 
 
-def plan_vehicle(track: Track, net, drivable: DrivableArea, settings: NetSettings, route_id: str) -> VehiclePlan:
+def plan_vehicle(track: Track, net, index: LaneIndex, connections: dict[tuple[str, str], list[np.ndarray]],
+                 drivable: DrivableArea, settings: NetSettings, route_id: str) -> VehiclePlan:
     idx = np.flatnonzero(track.valid)
     if len(idx) == 0:
         return VehiclePlan(track.id, "off_map", None, (), False, 0, None, 0.0, -1, 0.0)
@@ -140,33 +159,41 @@ def plan_vehicle(track: Track, net, drivable: DrivableArea, settings: NetSetting
         return VehiclePlan(track.id, "parked", None, (), False, first, None, 0.0, last, on_road)
     if on_road < settings.off_map_fraction:
         return VehiclePlan(track.id, "off_map", None, (), False, first, None, 0.0, last, on_road)
-    edges = repair_gaps(net, match_track(track, net, settings))
+    edges = match_track(track, index, settings)
     connected = route_is_connected(net, edges)
+    fit, on_network = route_fit(track, edges if connected else (), net, connections, index, settings)
     lane_id, pos = (None, 0.0)
-    if connected:
+    used = connected and fit >= settings.route_min_fit
+    if used:
         lane_id, pos = _depart(track, first, net, edges[0])
-    return VehiclePlan(track.id, "moving", route_id if connected else None, edges, connected, first,
-                       lane_id, pos, last, on_road)
+    return VehiclePlan(track.id, "moving", route_id if used else None, edges, connected, first,
+                       lane_id, pos, last, on_road, fit, on_network)
 
 
-def plan_traffic(scenario: Scenario, net, drivable: DrivableArea, settings: NetSettings | None = None
+def plan_traffic(scenario: Scenario, net, drivable: DrivableArea, settings: NetSettings | None = None,
+                 connections: dict[tuple[str, str], list[np.ndarray]] | None = None
                  ) -> tuple[tuple[VehiclePlan, ...], VehiclePlan | None]:
-    """One plan per vehicle track other than the ego, and the ego's own plan (its reference route)."""
+    """One plan per vehicle track other than the ego, and the ego's own plan (its reference route).
+    `connections` (see `connection_shapes`) lets the route fit count positions inside junctions."""
     s = settings or NetSettings()
+    connections = connections or {}
     plans = []
     ego_plan = None
+    index = LaneIndex(net)
     for i, t in enumerate(scenario.tracks):
         if t.object_type is not ObjectType.VEHICLE:
             continue
         if t.id == scenario.ego_id:
-            ego_plan = plan_vehicle(t, net, drivable, s, "ego_route")
+            ego_plan = plan_vehicle(t, net, index, connections, drivable, s, "ego_route")
             if ego_plan.kind != "moving":  # a standing ego still gets the route it stands on
-                edges = repair_gaps(net, match_track(t, net, s))
-                ok = route_is_connected(net, edges)
+                edges = match_track(t, index, s)
+                connected = route_is_connected(net, edges)
+                fit, on_network = route_fit(t, edges if connected else (), net, connections, index, s)
+                ok = connected and fit >= s.route_min_fit
                 lane, pos = _depart(t, ego_plan.depart_step, net, edges[0]) if ok else (None, 0.0)
-                ego_plan = VehiclePlan(t.id, ego_plan.kind, "ego_route" if ok else None, edges, ok,
+                ego_plan = VehiclePlan(t.id, ego_plan.kind, "ego_route" if ok else None, edges, connected,
                                        ego_plan.depart_step, lane, pos, ego_plan.arrival_step,
-                                       ego_plan.valid_fraction_on_road)
+                                       ego_plan.valid_fraction_on_road, fit, on_network)
             continue
-        plans.append(plan_vehicle(t, net, drivable, s, f"r{i}"))
+        plans.append(plan_vehicle(t, net, index, connections, drivable, s, f"r{i}"))
     return tuple(plans), ego_plan

@@ -96,3 +96,24 @@ def test_cached_conversion_is_a_lookup(converted_real):
     loaded = load_converted(c.directory)
     assert loaded.plans == c.plans and loaded.ego_route_edges == c.ego_route_edges
     assert np.array_equal(loaded.drivable.boundary_segments, c.drivable.boundary_segments)
+
+
+def test_routes_explain_the_logged_paths(converted_real):
+    """A connected route is only used when it lies within a lane of most of the on-network path."""
+    fits = []
+    for _, c in converted_real:
+        for p in (*c.plans, c.ego_plan):
+            if p is not None and p.route_id:
+                assert p.route_connected and p.route_fit >= 0.5, (c.report["scenario_id"], p.track_id)
+                fits.append(p.route_fit)
+    assert np.median(fits) >= 0.95
+
+
+def test_junction_connections_carry_the_source_shape(converted_real):
+    """netconvert cuts custom connection shapes at its own lane ends; the written network has them back."""
+    for _, c in converted_real:
+        vias = [g for g in c.lane_map.values() if "via" in g]
+        assert vias, c.report["scenario_id"]
+    carried = sum(c.report["geometry"]["carried"] for _, c in converted_real)
+    total = sum(c.report["geometry"]["car_lanes"] for _, c in converted_real)
+    assert carried / total >= 0.99

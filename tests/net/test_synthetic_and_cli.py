@@ -45,3 +45,20 @@ def test_cli_view_writes_sumocfg_and_overlay(tmp_path, shared_scenarios):
     assert "net-file" in cfg and "route-files" in cfg
     assert (tmp_path / "view" / "overlay.png").stat().st_size > 10_000
     assert (tmp_path / "view" / "overlay.pdf").is_file()
+
+
+def test_synthetic_routing_figures(tmp_path):
+    """Ego routable in >= 95 % of 8 womd-like + 8 nuplan-like scenarios, >= 90 % of moving vehicles routed."""
+    scenarios = generate_set("womd-like", 8, seed=11) + generate_set("nuplan-like", 8, seed=11)
+    ego_routed, moving, routed = 0, 0, 0
+    for sc in scenarios:
+        c = convert(sc, tmp_path)
+        ego_routed += bool(c.ego_route_id)
+        mv = [p for p in c.plans if p.kind == "moving"]
+        moving += len(mv)
+        routed += sum(p.route_id is not None for p in mv)
+        if c.ego_route_id:
+            assert c.ego_plan.route_fit >= 0.5 and c.ego_plan.route_connected
+    assert moving > 0
+    assert ego_routed / len(scenarios) >= 0.95, f"ego routed in {ego_routed}/{len(scenarios)}"
+    assert routed / moving >= 0.90, f"{routed}/{moving} moving vehicles routed"
