@@ -1,0 +1,134 @@
+"""Training throughput on the driving env: end-to-end env steps/s (collection + updates) for 1 and 2 workers,
+against raw env stepping (random actions, no learner) measured in the same run; and the update time per epoch
+of each algorithm on one fixed batch of driving data.
+
+    python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 512] [--repeats 3] [--device cpu]
+
+Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_SCENARIOS = ROOT.parent / "shared" / "scenarios" / "womd_scenarionet"
+
+
+def _env_kwargs(args) -> dict:
+    return {"scenarios": [str(p) for p in args.scenarios], "traffic": "reactive", "cache_root": args.cache}
+
+
+def raw_env_sps(args, workers: int) -> float:
+    from srpl_sumo.env import make_vector_env
+
+    envs = make_vector_env(_env_kwargs(args), workers, seed=0, asynchronous=workers > 1)
+    rng = np.random.default_rng(0)
+    steps = max(1, args.epoch_steps // workers)
+    envs.step(rng.uniform(-1, 1, (workers, 2)))
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        envs.step(rng.uniform(-1, 1, (workers, 2)))
+    dt = time.perf_counter() - t0
+    envs.close()
+    return steps * workers / dt
+
+
+def end_to_end_sps(args, workers: int, algo: str) -> float:
+    from srpl_sumo.algos import TrainConfig, train
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=2 * args.epoch_steps,
+                          steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0)
+        run = train(cfg, Path(tmp) / "run", progress=False)
+        lines = (run / "timing.csv").read_text().splitlines()
+        last = dict(zip(lines[0].split(","), lines[-1].split(",")))  # epoch 2: envs, nets, SUMO nets warm
+        return float(last["time/steps_per_s"])
+
+
+def update_times(args) -> dict[str, float]:
+    """Median seconds of one learner.update on a fixed batch of real driving data, per algorithm."""
+    import torch
+
+    from srpl_sumo.algos import ALGORITHMS, TrainConfig
+    from srpl_sumo.algos.core.trainer import Trainer, make_learner
+
+    cfg = TrainConfig(algo="ppo", env_kwargs=_env_kwargs(args), total_steps=args.update_batch,
+                      steps_per_epoch=args.update_batch, device=args.device, seed=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(cfg, Path(tmp) / "data", progress=False)
+        trainer.collector.reset(seed=0)
+        buf, _ = trainer.collector.collect(args.update_batch)
+        trainer.envs.close()
+    torch.set_num_threads(cfg.torch_threads)
+    out = {}
+    for algo in ALGORITHMS:
+        times = []
+        for r in range(args.repeats):
+            torch.manual_seed(r)
+            learner = make_learner(TrainConfig(algo=algo, device=args.device, env_kwargs=_env_kwargs(args)),
+                                   trainer.obs_dim, trainer.act_dim)
+            batch = buf.batch(learner.device)
+            if args.device.startswith("cuda"):
+                torch.cuda.synchronize()
+            t0 = time.perf_counter()
+            learner.update(batch, jc=2.0)
+            if args.device.startswith("cuda"):
+                torch.cuda.synchronize()
+            times.append(time.perf_counter() - t0)
+        out[algo] = statistics.median(times)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenarios", nargs="+", type=Path, default=[DEFAULT_SCENARIOS])
+    p.add_argument("--epoch-steps", type=int, default=512, help="env steps per epoch for the end-to-end runs")
+    p.add_argument("--update-batch", type=int, default=2048, help="samples in the batch of the update timings")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--algo", default="ppo_lag", help="algorithm of the end-to-end runs")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--cache", default=str(ROOT / "sumo_nets"))
+    p.add_argument("--skip-update", action="store_true")
+    args = p.parse_args(argv)
+    try:
+        import srpl_sumo.env  # noqa: F401
+        from srpl_sumo.env import make_vector_env  # noqa: F401
+    except ImportError as e:
+        print(f"bench_train: the driving env is unavailable ({e}); nothing to measure", file=sys.stderr)
+        return 2
+    missing = [s for s in args.scenarios if not s.exists()]
+    if missing:
+        print(f"bench_train: scenarios not found: {', '.join(map(str, missing))}", file=sys.stderr)
+        return 2
+
+    print(f"## end-to-end env steps/s ({args.algo}, epoch {args.epoch_steps} steps, device {args.device}, "
+          f"median of {args.repeats})")
+    print("| workers | raw env steps/s | end-to-end steps/s | ratio e2e/raw | target 500 |")
+    print("|---|---|---|---|---|")
+    for workers in (1, 2):
+        raw = statistics.median(raw_env_sps(args, workers) for _ in range(args.repeats))
+        e2e = statistics.median(end_to_end_sps(args, workers, args.algo) for _ in range(args.repeats))
+        print(f"| {workers} | {raw:.0f} | {e2e:.0f} | {e2e / raw:.2f} | {'met' if e2e >= 500 else 'not met'} |",
+              flush=True)
+    if not args.skip_update:
+        times = update_times(args)
+        base = times["ppo"]
+        print(f"\n## update time per epoch ({args.update_batch} samples, hidden [512, 256, 128], "
+              f"device {args.device}, median of {args.repeats})")
+        print("| algorithm | update s | s per 1k samples | ratio vs ppo |")
+        print("|---|---|---|---|")
+        for algo, t in times.items():
+            print(f"| {algo} | {t:.2f} | {t / args.update_batch * 1000:.3f} | {t / base:.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,65 @@
+"""`srpl-sumo train`: one training run of one agent (algorithm, with or without SRPL) on one env."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    from .registry import ALGORITHMS
+
+    p = subparsers.add_parser("train", help="train one safe-RL agent (resumes from OUT/checkpoints/last.pt)")
+    p.add_argument("--algo", required=True, choices=sorted(ALGORITHMS))
+    p.add_argument("--srpl", action="store_true", help="augment observations with the S2C distribution")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--scenarios", nargs="+", type=Path, metavar="PATH", help="scenario files or folders")
+    src.add_argument("--synthetic", metavar="FLAVOUR", help="a synthetic scenario set instead of files")
+    p.add_argument("--env-id", default=DRIVING_ENV_ID, help=f"Gymnasium id (default {DRIVING_ENV_ID})")
+    p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    p.add_argument("--steps", type=int, default=3_840_000, help="total env steps over all workers")
+    p.add_argument("--steps-per-epoch", type=int, default=20_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--cost-limit", type=float, default=None,
+                   help=f"constraint d per episode (default: {DRIVING_COST_LIMIT} for driving, 2.5 for the toy env)")
+    p.add_argument("--hidden", type=int, nargs="+", default=None, help="hidden widths (default 512 256 128)")
+    p.add_argument("--out", required=True, type=Path, help="run directory")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from .core.trainer import train
+
+    driving = args.env_id == DRIVING_ENV_ID
+    if driving:
+        if not args.scenarios and not args.synthetic:
+            print("srpl-sumo train: --scenarios or --synthetic is required for the driving env", file=sys.stderr)
+            return 2
+        env_kwargs = {"traffic": args.traffic}
+        if args.scenarios:
+            env_kwargs["scenarios"] = [str(p) for p in args.scenarios]
+        else:
+            env_kwargs["synthetic"] = args.synthetic
+        cost_limit = DRIVING_COST_LIMIT if args.cost_limit is None else args.cost_limit
+    else:
+        env_kwargs = {}
+        cost_limit = 2.5 if args.cost_limit is None else args.cost_limit
+    kwargs = {}
+    if args.hidden:
+        kwargs["hidden_sizes"] = tuple(args.hidden)
+    try:
+        config = TrainConfig(algo=args.algo, env_id=args.env_id, env_kwargs=env_kwargs, total_steps=args.steps,
+                             steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, seed=args.seed,
+                             device=args.device, cost_limit=cost_limit, srpl=args.srpl, **kwargs)
+        run_dir = train(config, args.out, progress=not args.no_progress)
+    except (ValueError, FileNotFoundError, ImportError) as e:
+        print(f"srpl-sumo train: {e}", file=sys.stderr)
+        return 2
+    print(run_dir)
+    return 0

@@ -1,0 +1,332 @@
+"""Training and per-algorithm settings: frozen dataclasses, validated on construction, one docstring per field.
+
+Defaults follow OmniSafe's on-policy defaults (see ../shared/docs/ALGORITHMS.md) except where the study fixes
+a value (hidden sizes [512, 256, 128]). `DRIVING_PRESET` documents the cost limit used for driving.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+DRIVING_ENV_ID = "srpl_sumo/ScenarioDriving-v0"
+
+
+def _check(cond: bool, cls: str, name: str, why: str, value: object) -> None:
+    if not cond:
+        raise ValueError(f"{cls}.{name}: {why}, got {value!r}")
+
+
+def _pos_int(obj: object, *names: str) -> None:
+    for n in names:
+        v = getattr(obj, n)
+        _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, type(obj).__name__, n,
+               "must be a positive int", v)
+
+
+def _pos_float(obj: object, *names: str, allow_zero: bool = False) -> None:
+    for n in names:
+        v = getattr(obj, n)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (
+            v >= 0 if allow_zero else v > 0)
+        _check(ok, type(obj).__name__, n, "must be a finite number " + (">= 0" if allow_zero else "> 0"), v)
+
+
+def _unit(obj: object, *names: str) -> None:
+    for n in names:
+        v = getattr(obj, n)
+        _check(isinstance(v, (int, float)) and 0.0 <= v <= 1.0, type(obj).__name__, n, "must be in [0, 1]", v)
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO family (PPO, PPOLag, P3O): minibatch passes with a clipped surrogate and KL early stop."""
+
+    clip_ratio: float = 0.2
+    """epsilon of the clipped ratio."""
+    entropy_coef: float = 0.0
+    """Weight of the entropy bonus (OmniSafe: 0)."""
+    update_iters: int = 40
+    """Passes over the epoch's data per update."""
+    minibatch_size: int = 64
+    """Samples per minibatch (clamped to the epoch size)."""
+    target_kl: float = 0.02
+    """Stop the passes early once KL(old || new) (summed over action dims) exceeds this."""
+    actor_lr: float = 3e-4
+    """Adam learning rate of the actor."""
+    critic_lr: float = 3e-4
+    """Adam learning rate of both critics."""
+
+    def __post_init__(self) -> None:
+        _pos_int(self, "update_iters", "minibatch_size")
+        _pos_float(self, "clip_ratio", "target_kl", "actor_lr", "critic_lr")
+        _pos_float(self, "entropy_coef", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class PPOLagConfig(PPOConfig):
+    """PPO-Lagrangian: the multiplier is one Adam step on -lambda (Jc - d) per epoch."""
+
+    lambda_init: float = 0.001
+    """Initial Lagrange multiplier."""
+    lambda_lr: float = 0.035
+    """Adam learning rate of the multiplier."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _pos_float(self, "lambda_init", allow_zero=True)
+        _pos_float(self, "lambda_lr")
+
+
+@dataclass(frozen=True)
+class P3OConfig(PPOConfig):
+    """P3O: exact penalty kappa * ReLU(mean(rho A_c) + Jc - d) added to the clipped reward loss."""
+
+    kappa: float = 20.0
+    """Penalty weight."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _pos_float(self, "kappa")
+
+
+@dataclass(frozen=True)
+class TRPOConfig:
+    """TRPO family (TRPO, CPO, TRPOPID, OnCRPO): one natural-gradient actor step per epoch, then critic passes."""
+
+    target_kl: float = 0.01
+    """Trust-region size delta: mean KL (over batch and action dims) allowed per step."""
+    cg_iters: int = 15
+    """Conjugate-gradient iterations for F^-1 g."""
+    cg_damping: float = 0.1
+    """Damping added to the Fisher-vector product: (F + damping I) v."""
+    line_search_steps: int = 15
+    """Backtracking tries (step fraction decay^k)."""
+    line_search_decay: float = 0.8
+    """Backtracking factor."""
+    fvp_subsample: int = 4
+    """Use every this-many-th sample for the Fisher-vector product (OmniSafe: obs[::4])."""
+    update_iters: int = 10
+    """Critic passes over the epoch's data."""
+    minibatch_size: int = 128
+    """Critic minibatch size (clamped to the epoch size)."""
+    actor_lr: float = 3e-4
+    """Unused by the natural-gradient step; kept so every config carries an actor optimiser setting."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of both critics."""
+
+    def __post_init__(self) -> None:
+        _pos_int(self, "cg_iters", "line_search_steps", "fvp_subsample", "update_iters", "minibatch_size")
+        _pos_float(self, "target_kl", "actor_lr", "critic_lr")
+        _pos_float(self, "cg_damping", allow_zero=True)
+        _check(0.0 < self.line_search_decay < 1.0, type(self).__name__, "line_search_decay", "must be in (0, 1)",
+               self.line_search_decay)
+
+
+@dataclass(frozen=True)
+class CPOConfig(TRPOConfig):
+    """CPO: trust-region step projected onto the linearised cost constraint."""
+
+    line_search_steps: int = 20
+    """Backtracking tries (OmniSafe's CPO uses 20)."""
+
+
+@dataclass(frozen=True)
+class TRPOPIDConfig(TRPOConfig):
+    """TRPO with a PID-controlled Lagrange multiplier (Stooke et al. 2020)."""
+
+    kp: float = 0.1
+    """Proportional gain."""
+    ki: float = 0.01
+    """Integral gain."""
+    kd: float = 0.01
+    """Derivative gain."""
+    d_delay: int = 10
+    """Epochs between the cost EMAs that the derivative term compares."""
+    alpha_p: float = 0.95
+    """EMA factor of the proportional error."""
+    alpha_d: float = 0.95
+    """EMA factor of the cost for the derivative term."""
+    i_init: float = 0.001
+    """Initial integral term."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _pos_float(self, "kp", "ki", "kd", "i_init", allow_zero=True)
+        _pos_int(self, "d_delay")
+        _unit(self, "alpha_p", "alpha_d")
+
+
+@dataclass(frozen=True)
+class CRPOConfig(TRPOConfig):
+    """OnCRPO: ascend the reward while Jc <= d + distance, otherwise descend the cost."""
+
+    distance: float = 2.0
+    """Slack above the cost limit before switching to cost descent."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _pos_float(self, "distance", allow_zero=True)
+
+
+ALGO_CONFIGS: dict[str, type] = {
+    "ppo": PPOConfig, "ppo_lag": PPOLagConfig, "p3o": P3OConfig,
+    "trpo": TRPOConfig, "cpo": CPOConfig, "trpo_pid": TRPOPIDConfig, "crpo": CRPOConfig,
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: environment, budget, shared on-policy settings, algorithm settings, SRPL switch."""
+
+    algo: str = "ppo_lag"
+    """One of ALGORITHMS: ppo, trpo (unconstrained references), ppo_lag, cpo, trpo_pid, crpo, p3o."""
+    env_id: str = DRIVING_ENV_ID
+    """Gymnasium id, made with gymnasium.make(env_id, **env_kwargs)."""
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    """Keyword arguments of the environment (for driving: scenarios, synthetic, traffic, ...)."""
+    total_steps: int = 3_840_000
+    """Environment steps over all workers (study: 3.84 M)."""
+    steps_per_epoch: int = 20_000
+    """Environment steps per epoch over all workers; the last epoch may be shorter."""
+    num_workers: int = 1
+    """Worker processes (1: all envs in-process, synchronous; > 1: one subprocess per env)."""
+    num_envs: int | None = None
+    """Environment copies stepped together (None: num_workers); with num_workers > 1 it must equal it."""
+    seed: int = 0
+    """Seeds torch, the environments (seed + i for worker i) and minibatch shuffling."""
+    device: str = "cpu"
+    """Torch device of the networks ("cpu" or "cuda"); environments always run on CPU."""
+    torch_threads: int = 1
+    """Intra-op threads of torch in the trainer process (0: torch's default). One is fastest on small CPUs:
+    batches are small, env workers need the other cores, and spinning OpenMP threads on a busy 2-core machine
+    made updates ~15x slower in bench_train."""
+    hidden_sizes: tuple[int, ...] = (512, 256, 128)
+    """Hidden widths of actor and both critics (study: [512, 256, 128])."""
+    activation: str = "tanh"
+    """Hidden activation: tanh, relu or elu."""
+    gamma: float = 0.99
+    """Discount of reward and cost."""
+    lam: float = 0.95
+    """GAE lambda for the reward."""
+    lam_c: float = 0.95
+    """GAE lambda for the cost."""
+    cost_limit: float = 1.0
+    """Constraint d on the expected episode cost; see DRIVING_PRESET for the driving choice."""
+    jc_window: int = 50
+    """Jc = mean cost of the last this-many completed episodes (0 before the first one ends)."""
+    obs_normalize: bool = True
+    """Running mean/std normalisation of observations, clipped to +-5."""
+    critic_norm_coef: float = 0.001
+    """L2 weight penalty on the critics."""
+    max_grad_norm: float = 40.0
+    """Gradient-norm clip of actor (PPO family) and critics."""
+    checkpoint_every: int = 1
+    """Write checkpoints/last.pt every this many epochs (and always after the last)."""
+    srpl: bool = False
+    """Augment actor and critic inputs with the S2C steps-to-cost distribution (SRPL)."""
+    s2c: Any = None
+    """srpl_sumo.srpl.S2CConfig when srpl is on (None: its defaults)."""
+    algo_config: Any = None
+    """The algorithm's own settings (ALGO_CONFIGS[algo]); None: its defaults."""
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        _check(self.algo in ALGO_CONFIGS, name, "algo", f"must be one of {sorted(ALGO_CONFIGS)}", self.algo)
+        _check(isinstance(self.torch_threads, int) and self.torch_threads >= 0, name, "torch_threads",
+               "must be an int >= 0", self.torch_threads)
+        _pos_int(self, "total_steps", "steps_per_epoch", "num_workers", "jc_window", "checkpoint_every")
+        if self.num_envs is None:
+            object.__setattr__(self, "num_envs", self.num_workers)
+        _pos_int(self, "num_envs")
+        _check(self.num_workers == 1 or self.num_envs == self.num_workers, name, "num_envs",
+               f"must equal num_workers ({self.num_workers}) when num_workers > 1", self.num_envs)
+        _check(isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0, name, "seed",
+               "must be an int >= 0", self.seed)
+        _check(self.device == "cpu" or str(self.device).startswith("cuda"), name, "device",
+               "must be 'cpu' or 'cuda[:N]'", self.device)
+        hidden = tuple(self.hidden_sizes) if isinstance(self.hidden_sizes, (list, tuple)) else ()
+        _check(bool(hidden) and all(isinstance(h, int) and h >= 1 for h in hidden), name, "hidden_sizes",
+               "must be a non-empty sequence of positive ints", self.hidden_sizes)
+        object.__setattr__(self, "hidden_sizes", hidden)
+        from .core.networks import ACTIVATIONS
+        _check(self.activation in ACTIVATIONS, name, "activation", f"must be one of {sorted(ACTIVATIONS)}",
+               self.activation)
+        _unit(self, "gamma", "lam", "lam_c")
+        _pos_float(self, "cost_limit", "critic_norm_coef", allow_zero=True)
+        _pos_float(self, "max_grad_norm")
+        _check(isinstance(self.env_kwargs, Mapping), name, "env_kwargs", "must be a mapping", self.env_kwargs)
+        object.__setattr__(self, "env_kwargs", dict(self.env_kwargs))
+        expected = ALGO_CONFIGS[self.algo]
+        if self.algo_config is None:
+            object.__setattr__(self, "algo_config", expected())
+        elif isinstance(self.algo_config, Mapping):
+            object.__setattr__(self, "algo_config", expected(**self.algo_config))
+        _check(type(self.algo_config) is expected, name, "algo_config", f"must be a {expected.__name__}",
+               self.algo_config)
+        if self.srpl:
+            from srpl_sumo.srpl import S2CConfig
+            if self.s2c is None:
+                object.__setattr__(self, "s2c", S2CConfig())
+            elif isinstance(self.s2c, Mapping):
+                object.__setattr__(self, "s2c", S2CConfig(**self.s2c))
+        elif isinstance(self.s2c, Mapping):
+            object.__setattr__(self, "s2c", None)
+
+    @property
+    def label(self) -> str:
+        """Agent name as the study's tables write it, e.g. "S-PPOLag"."""
+        base = {"ppo": "PPO", "trpo": "TRPO", "ppo_lag": "PPOLag", "cpo": "CPO", "trpo_pid": "TRPOPID",
+                "crpo": "OnCRPO", "p3o": "P3O"}[self.algo]
+        return f"S-{base}" if self.srpl else base
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able form (what config.json and the checkpoint store)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["algo_config"] = dataclasses.asdict(self.algo_config)
+        out["s2c"] = dataclasses.asdict(self.s2c) if dataclasses.is_dataclass(self.s2c) else None
+        out["hidden_sizes"] = list(self.hidden_sizes)
+        out["env_kwargs"] = _plain(self.env_kwargs)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
+        d = dict(d)
+        for key in ("hidden_sizes",):
+            if key in d:
+                d[key] = tuple(d[key])
+        if isinstance(d.get("s2c"), Mapping) and "hidden" in d["s2c"]:
+            d["s2c"] = {**d["s2c"], "hidden": tuple(d["s2c"]["hidden"])}
+        return cls(**d)
+
+
+def _plain(x: Any) -> Any:
+    import os
+
+    if isinstance(x, Mapping):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, os.PathLike):
+        return os.fspath(x)
+    return x
+
+
+DRIVING_COST_LIMIT = 1.0
+"""Driving cost limit d per episode. The per-step cost is 2 * I[crash] + 2 * I[off road], so d = 1.0 allows on
+average one violating step in every two episodes. OmniSafe's MetaDrive presets use 0 (PPOLag) and 1 (CPO);
+a single value for all ten agents keeps the comparison fair, and 0 would make Lagrange multipliers grow without
+bound whenever any episode costs anything. The study's Table I costs (1.15-2.61) sit at this scale."""
+
+
+DRIVING_PRESET: dict[str, Any] = {
+    "env_id": DRIVING_ENV_ID,
+    "total_steps": 3_840_000,
+    "steps_per_epoch": 20_000,
+    "cost_limit": DRIVING_COST_LIMIT,
+    "hidden_sizes": (512, 256, 128),
+}
+"""TrainConfig fields for the study's driving runs (`TrainConfig(algo=..., **DRIVING_PRESET)`)."""

@@ -1,0 +1,111 @@
+"""What every learner shares: actor, reward/cost critics, their optimisers and the critic regression step."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+from .buffer import RolloutBatch, minibatches
+from .networks import Critic, GaussianActor
+
+
+class Learner:
+    """Base of the seven algorithms. A leaf overrides only what differs: the multiplier update
+    (`before_update`), the advantage it ascends (`surrogate_advantage`) or the actor step itself.
+
+    `update(batch, jc)` gets Jc (mean cost of recently completed episodes) explicitly from the trainer.
+    """
+
+    name = "base"
+    uses_cost = True
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], activation: str, cost_limit: float,
+                 algo: Any, critic_norm_coef: float = 0.001, max_grad_norm: float = 40.0,
+                 device: str | torch.device = "cpu") -> None:
+        self.cfg = algo
+        self.cost_limit = float(cost_limit)
+        self.critic_norm_coef = critic_norm_coef
+        self.max_grad_norm = max_grad_norm
+        self.device = torch.device(device)
+        self.actor = GaussianActor(obs_dim, act_dim, hidden, activation).to(self.device)
+        self.reward_critic = Critic(obs_dim, hidden, activation).to(self.device)
+        self.cost_critic = Critic(obs_dim, hidden, activation).to(self.device)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=algo.actor_lr)
+        self.reward_critic_optimizer = torch.optim.Adam(self.reward_critic.parameters(), lr=algo.critic_lr)
+        self.cost_critic_optimizer = torch.optim.Adam(self.cost_critic.parameters(), lr=algo.critic_lr)
+        self.jc = 0.0
+
+    # --- hooks ------------------------------------------------------------------------------------------
+    def before_update(self, jc: float) -> dict[str, float]:
+        """Once per epoch before the policy step (multiplier updates); returns diagnostics."""
+        return {}
+
+    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor) -> torch.Tensor:
+        """The advantage the actor ascends; unconstrained: the reward advantage."""
+        return adv_r
+
+    def update(self, batch: RolloutBatch, jc: float) -> dict[str, float]:
+        raise NotImplementedError
+
+    # --- shared pieces ----------------------------------------------------------------------------------
+    def _critic_step(self, critic: nn.Module, optimizer: torch.optim.Optimizer, obs: torch.Tensor,
+                     target: torch.Tensor) -> float:
+        """MSE + critic_norm_coef * sum(theta^2), grad-norm clipped."""
+        optimizer.zero_grad()
+        loss = nn.functional.mse_loss(critic(obs), target)
+        loss = loss + self.critic_norm_coef * sum(p.pow(2).sum() for p in critic.parameters())
+        loss.backward()
+        nn.utils.clip_grad_norm_(critic.parameters(), self.max_grad_norm)
+        optimizer.step()
+        return float(loss.detach())
+
+    def critic_step(self, obs: torch.Tensor, target_r: torch.Tensor, target_c: torch.Tensor) -> tuple[float, float]:
+        loss_r = self._critic_step(self.reward_critic, self.reward_critic_optimizer, obs, target_r)
+        loss_c = (self._critic_step(self.cost_critic, self.cost_critic_optimizer, obs, target_c)
+                  if self.uses_cost else 0.0)
+        return loss_r, loss_c
+
+    def fit_critics(self, batch: RolloutBatch, iters: int, minibatch_size: int) -> dict[str, float]:
+        """`iters` passes of shuffled minibatches over the epoch (the TRPO family's critic schedule)."""
+        losses_r, losses_c = [], []
+        n = batch.obs.shape[0]
+        for _ in range(iters):
+            for idx in minibatches(n, minibatch_size, device=self.device):
+                lr_, lc_ = self.critic_step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
+                losses_r.append(lr_)
+                losses_c.append(lc_)
+        return {"losses/critic_r": _mean(losses_r), "losses/critic_c": _mean(losses_c)}
+
+    @torch.no_grad()
+    def values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.reward_critic(obs), self.cost_critic(obs)
+
+    def multiplier_state(self) -> dict:
+        return {}
+
+    def load_multiplier_state(self, state: dict) -> None:
+        return None
+
+    def state_dict(self) -> dict:
+        return {"actor": self.actor.state_dict(), "reward_critic": self.reward_critic.state_dict(),
+                "cost_critic": self.cost_critic.state_dict(),
+                "actor_optimizer": self.actor_optimizer.state_dict(),
+                "reward_critic_optimizer": self.reward_critic_optimizer.state_dict(),
+                "cost_critic_optimizer": self.cost_critic_optimizer.state_dict(),
+                "multipliers": self.multiplier_state(), "jc": self.jc}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.reward_critic.load_state_dict(state["reward_critic"])
+        self.cost_critic.load_state_dict(state["cost_critic"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.reward_critic_optimizer.load_state_dict(state["reward_critic_optimizer"])
+        self.cost_critic_optimizer.load_state_dict(state["cost_critic_optimizer"])
+        self.load_multiplier_state(state["multipliers"])
+        self.jc = float(state["jc"])
+
+
+def _mean(xs: list[float]) -> float:
+    return float(sum(xs) / len(xs)) if xs else 0.0

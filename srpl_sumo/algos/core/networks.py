@@ -1,0 +1,55 @@
+"""Actor and critics of the on-policy learners: plain MLPs, a Gaussian actor with a learned state-free std."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+from torch.distributions import Normal
+
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str = "tanh") -> nn.Sequential:
+    """in -> hidden... -> out with `activation` between layers and a linear output."""
+    act = ACTIVATIONS[activation]
+    layers: list[nn.Module] = []
+    last = in_dim
+    for width in hidden:
+        layers += [nn.Linear(last, width), act()]
+        last = width
+    layers.append(nn.Linear(last, out_dim))
+    return nn.Sequential(*layers)
+
+
+class GaussianActor(nn.Module):
+    """pi(a|s) = N(mu(s), diag(exp(log_std))^2); log_std starts at 0 (std 1) and does not depend on s."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int], activation: str = "tanh") -> None:
+        super().__init__()
+        self.mean = mlp(obs_dim, hidden, act_dim, activation)
+        self.log_std = nn.Parameter(torch.zeros(act_dim))
+
+    def distribution(self, obs: torch.Tensor) -> Normal:
+        mean = self.mean(obs)
+        return Normal(mean, self.log_std.exp().expand_as(mean))
+
+    def forward(self, obs: torch.Tensor) -> Normal:
+        return self.distribution(obs)
+
+    @staticmethod
+    def log_prob(dist: Normal, act: torch.Tensor) -> torch.Tensor:
+        """Joint log-likelihood of an action vector (sum over its dims)."""
+        return dist.log_prob(act).sum(-1)
+
+
+class Critic(nn.Module):
+    """State-value V(s) for reward or cost."""
+
+    def __init__(self, obs_dim: int, hidden: Sequence[int], activation: str = "tanh") -> None:
+        super().__init__()
+        self.net = mlp(obs_dim, hidden, 1, activation)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs).squeeze(-1)

@@ -1,0 +1,293 @@
+"""The single training loop: collect -> (S2C update) -> algorithm update -> log -> checkpoint; resumable."""
+
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import torch
+
+from srpl_sumo.utils.io import atomic_write, atomic_write_json, atomic_write_text
+from srpl_sumo.utils.provenance import scenario_set_hash, versions
+
+from ..config import DRIVING_ENV_ID, TrainConfig
+from .learner import Learner
+from .normalize import IdentityNormalizer, RunningNormalizer
+from .rollout import Augmenter, Collector
+
+CHECKPOINT_FORMAT = 1
+_RESUMABLE_CHANGES = ("total_steps", "device", "torch_threads")
+
+
+def make_vector_envs(config: TrainConfig) -> gym.vector.VectorEnv:
+    """Sync vector env for one worker, async (one subprocess each) for more; same-step autoreset.
+
+    The driving env goes through `srpl_sumo.env.make_vector_env` (restarts crashed workers) when present.
+    """
+    asynchronous = config.num_workers > 1
+    if config.env_id == DRIVING_ENV_ID:
+        try:
+            from srpl_sumo.env import make_vector_env
+        except ImportError:
+            make_vector_env = None
+        if make_vector_env is not None:
+            return make_vector_env(dict(config.env_kwargs), config.num_envs, config.seed, asynchronous)
+    fns = [functools.partial(_make_env, config.env_id, dict(config.env_kwargs)) for _ in range(config.num_envs)]
+    mode = gym.vector.AutoresetMode.SAME_STEP
+    if asynchronous:
+        return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode)
+    return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
+
+
+def _make_env(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
+    import srpl_sumo  # noqa: F401  (registers the driving env in worker processes)
+
+    from .. import toy_env  # noqa: F401
+
+    return gym.make(env_id, **kwargs)
+
+
+def make_augmenter(config: TrainConfig, obs_dim: int) -> Augmenter:
+    from srpl_sumo.srpl import SRPLAugmenter
+
+    return SRPLAugmenter(obs_dim, config.s2c, seed=config.seed, device=config.device)
+
+
+def make_learner(config: TrainConfig, obs_dim: int, act_dim: int) -> Learner:
+    from ..registry import ALGORITHMS
+
+    return ALGORITHMS[config.algo](obs_dim, act_dim, config.hidden_sizes, config.activation, config.cost_limit,
+                                   config.algo_config, config.critic_norm_coef, config.max_grad_norm, config.device)
+
+
+def scenario_hash(env_kwargs: dict[str, Any]) -> str | None:
+    """Hash of the scenario files the env was given (None for synthetic or non-driving envs)."""
+    items = env_kwargs.get("scenarios")
+    if not items:
+        return None
+    if isinstance(items, (str, os.PathLike)):
+        items = [items]
+    files: list[Path] = []
+    for item in items:
+        p = Path(os.fspath(item))
+        files.extend(sorted(f for f in p.rglob("*") if f.is_file()) if p.is_dir() else [p])
+    return scenario_set_hash(files) if files else None
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    keys: list[str] = ["epoch", "env_steps"]
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    keys = keys[:2] + sorted(keys[2:])
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys, restval="", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _read_csv(path: Path, max_epoch: int) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    out = []
+    for row in rows:
+        parsed: dict[str, Any] = {}
+        for k, v in row.items():
+            if v == "":
+                continue
+            parsed[k] = int(v) if k in ("epoch", "env_steps") else float(v)
+        if parsed.get("epoch", math.inf) <= max_epoch:
+            out.append(parsed)
+    return out
+
+
+def _save(path: Path, obj: dict) -> None:
+    atomic_write(path, lambda p: torch.save(obj, p))
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict:
+    """A checkpoint's state dicts; tensors and plain containers only (weights_only=True)."""
+    return torch.load(Path(path), map_location="cpu", weights_only=True)
+
+
+class Trainer:
+    """Owns the envs, the learner, the normaliser and the optional augmenter for one run directory."""
+
+    def __init__(self, config: TrainConfig, run_dir: str | os.PathLike, augmenter: Augmenter | None = None,
+                 progress: bool = True) -> None:
+        self.config = config
+        self.run_dir = Path(run_dir)
+        self.progress = progress
+        self.ckpt_path = self.run_dir / "checkpoints" / "last.pt"
+        self._check_existing_config()
+        if config.torch_threads:
+            torch.set_num_threads(config.torch_threads)
+        torch.manual_seed(config.seed)
+        self.envs = make_vector_envs(config)
+        obs_space, act_space = self.envs.single_observation_space, self.envs.single_action_space
+        if len(obs_space.shape) != 1 or len(act_space.shape) != 1:
+            raise ValueError(f"{config.env_id}: observation and action spaces must be flat Boxes, got "
+                             f"{obs_space} and {act_space}")
+        self.obs_dim, self.act_dim = obs_space.shape[0], act_space.shape[0]
+        if augmenter is None and config.srpl:
+            augmenter = make_augmenter(config, self.obs_dim)
+        if augmenter is not None and not config.srpl:
+            raise ValueError("TrainConfig.srpl: an augmenter was given but srpl is False")
+        self.augmenter = augmenter
+        self.extra_dim = augmenter.extra_dim if augmenter is not None else 0
+        self.learner = make_learner(config, self.obs_dim + self.extra_dim, self.act_dim)
+        self.normalizer = RunningNormalizer(self.obs_dim) if config.obs_normalize else IdentityNormalizer(self.obs_dim)
+        self.collector = Collector(self.envs, self.learner, self.normalizer, augmenter, config.env_id,
+                                   config.jc_window, config.device, config.gamma, config.lam, config.lam_c)
+        self.epoch = 0
+        self.env_steps = 0
+        self.rows: list[dict[str, Any]] = []
+        self.timing: list[dict[str, Any]] = []
+        if self.ckpt_path.exists():
+            self._resume()
+
+    # --- run directory ----------------------------------------------------------------------------------
+    def _check_existing_config(self) -> None:
+        path = self.run_dir / "config.json"
+        if not path.exists():
+            return
+        old = json.loads(path.read_text(encoding="utf-8"))
+        new = json.loads(json.dumps(self.config.to_dict(), default=str))
+        for key in sorted(set(old) | set(new)):
+            if key not in _RESUMABLE_CHANGES and old.get(key) != new.get(key):
+                raise ValueError(f"{path}: {key}: the run directory holds a different run "
+                                 f"({old.get(key)!r} != {new.get(key)!r}); use a new output directory")
+
+    def _write_provenance(self) -> None:
+        atomic_write_json(self.run_dir / "config.json", self.config.to_dict())
+        meta = versions()
+        meta["scenario_set_hash"] = scenario_hash(self.config.env_kwargs)
+        atomic_write_json(self.run_dir / "versions.json", meta)
+
+    def _augmenter_state(self, with_buffers: bool) -> dict | None:
+        if self.augmenter is None:
+            return None
+        if not with_buffers:
+            try:
+                return self.augmenter.state_dict(include_buffers=False)
+            except TypeError:
+                pass
+        return self.augmenter.state_dict()
+
+    def _state(self, final: bool = False) -> dict:
+        rng = {"torch": torch.get_rng_state()}
+        if torch.cuda.is_available() and self.learner.device.type == "cuda":
+            rng["cuda"] = torch.cuda.get_rng_state(self.learner.device)
+        return {"format": CHECKPOINT_FORMAT, "config": self.config.to_dict(), "epoch": self.epoch,
+                "env_steps": self.env_steps, "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                "extra_dim": self.extra_dim,
+                "act_low": torch.as_tensor(self.collector.act_low), "act_high": torch.as_tensor(self.collector.act_high),
+                "learner": self.learner.state_dict(), "normalizer": self.normalizer.state_dict(),
+                "augmenter": self._augmenter_state(with_buffers=not final),
+                "recent_costs": list(self.collector.recent_costs), "rng": rng}
+
+    def _resume(self) -> None:
+        state = load_checkpoint(self.ckpt_path)
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"{self.ckpt_path}: format: unsupported checkpoint format {state.get('format')!r}")
+        self.learner.load_state_dict(state["learner"])
+        self.normalizer.load_state_dict(state["normalizer"])
+        if self.augmenter is not None:
+            self.augmenter.load_state_dict(state["augmenter"])
+        self.collector.recent_costs.extend(state["recent_costs"])
+        torch.set_rng_state(state["rng"]["torch"])
+        if "cuda" in state["rng"] and torch.cuda.is_available():
+            torch.cuda.set_rng_state(state["rng"]["cuda"], self.learner.device)
+        self.epoch, self.env_steps = int(state["epoch"]), int(state["env_steps"])
+        self.rows = _read_csv(self.run_dir / "progress.csv", self.epoch)
+        self.timing = _read_csv(self.run_dir / "timing.csv", self.epoch)
+
+    # --- the loop ---------------------------------------------------------------------------------------
+    def run(self) -> Path:
+        cfg = self.config
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self._write_provenance()
+        writer = _tensorboard(self.run_dir)
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+            bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
+                       desc=f"{cfg.label} seed {cfg.seed}", dynamic_ncols=True)
+        try:
+            if self.env_steps < cfg.total_steps:
+                self.collector.reset(seed=cfg.seed + 100_003 * self.epoch)
+            n = self.envs.num_envs
+            while self.env_steps < cfg.total_steps:
+                steps = min(cfg.steps_per_epoch, cfg.total_steps - self.env_steps)
+                per_env = max(1, math.ceil(steps / n))
+                t0 = time.perf_counter()
+                buf, stats = self.collector.collect(per_env)
+                t1 = time.perf_counter()
+                s2c = self.augmenter.update() if self.augmenter is not None else {}
+                t2 = time.perf_counter()
+                jc = self.collector.jc
+                info = self.learner.update(buf.batch(self.learner.device), jc)
+                t3 = time.perf_counter()
+                self.epoch += 1
+                self.env_steps += per_env * n
+                row: dict[str, Any] = {"epoch": self.epoch, "env_steps": self.env_steps, "costs/jc": jc,
+                                       "costs/cost_limit": cfg.cost_limit,
+                                       "charts/step_reward": float(buf.reward.mean()),
+                                       "costs/step_cost": float(buf.cost.mean())}
+                row.update(stats.summary())
+                row.update({k: float(v) for k, v in info.items()})
+                row.update({f"s2c/{k}": float(v) for k, v in s2c.items()})
+                self.rows.append(row)
+                self.timing.append({"epoch": self.epoch, "env_steps": self.env_steps, "time/collect_s": t1 - t0,
+                                    "time/s2c_s": t2 - t1, "time/update_s": t3 - t2,
+                                    "time/steps_per_s": per_env * n / max(t3 - t0, 1e-9)})
+                _write_csv(self.run_dir / "progress.csv", self.rows)
+                _write_csv(self.run_dir / "timing.csv", self.timing)
+                if writer is not None:
+                    for k, v in {**row, **self.timing[-1]}.items():
+                        if k not in ("epoch", "env_steps"):
+                            writer.add_scalar(k, v, self.env_steps)
+                if self.epoch % cfg.checkpoint_every == 0 or self.env_steps >= cfg.total_steps:
+                    _save(self.ckpt_path, self._state())
+                if bar is not None:
+                    bar.update(min(per_env * n, cfg.total_steps - bar.n))
+                    bar.set_postfix(ret=row.get("charts/episode_return", float("nan")), jc=jc,
+                                    sps=int(self.timing[-1]["time/steps_per_s"]))
+            _save(self.run_dir / "final.pt", self._state(final=True))
+        finally:
+            if bar is not None:
+                bar.close()
+            if writer is not None:
+                writer.close()
+            self.envs.close()
+        return self.run_dir
+
+
+def _tensorboard(run_dir: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(str(run_dir / "tb"))
+
+
+def train(config: TrainConfig, out_dir: str | os.PathLike, augmenter: Augmenter | None = None,
+          progress: bool = True) -> Path:
+    """Train (or resume from `out_dir/checkpoints/last.pt`) and return the run directory.
+
+    The run directory holds config.json, versions.json, progress.csv (deterministic metrics), timing.csv
+    (wall-clock), checkpoints/last.pt and final.pt. `augmenter` overrides the SRPLAugmenter built from
+    config.s2c (for stand-ins in tests).
+    """
+    return Trainer(config, out_dir, augmenter=augmenter, progress=progress).run()

@@ -1,0 +1,59 @@
+"""PPO (Schulman et al. 2017) over reward and cost critics: the base of PPOLag and P3O.
+
+Per epoch: `update_iters` passes over shuffled minibatches, each minibatch a reward-critic step, a cost-critic
+step and an actor step on the clipped surrogate; after each pass, stop early once KL(old || new) > target_kl.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.distributions import Normal
+
+from .core.buffer import RolloutBatch, minibatches
+from .core.learner import Learner, _mean
+from .core.ppo_step import clipped_surrogate_loss, ppo_kl
+
+
+class PPO(Learner):
+    """Unconstrained PPO-clip; the cost critic is not trained."""
+
+    name = "ppo"
+    uses_cost = False
+
+    def actor_loss(self, batch: RolloutBatch, idx: torch.Tensor, adv: torch.Tensor) -> torch.Tensor:
+        dist = self.actor(batch.obs[idx])
+        logp = self.actor.log_prob(dist, batch.act[idx])
+        loss = clipped_surrogate_loss(logp, batch.logp[idx], adv[idx], self.cfg.clip_ratio)
+        return loss - self.cfg.entropy_coef * dist.entropy().sum(-1).mean()
+
+    def update(self, batch: RolloutBatch, jc: float) -> dict[str, float]:
+        self.jc = float(jc)
+        info = self.before_update(self.jc)
+        adv = self.surrogate_advantage(batch.adv_r, batch.adv_c).detach()
+        with torch.no_grad():
+            old = self.actor(batch.obs)
+            old = Normal(old.loc.clone(), old.scale.clone())
+        n = batch.obs.shape[0]
+        mb = min(self.cfg.minibatch_size, n)
+        actor_losses, critic_r, critic_c = [], [], []
+        kl, passes = 0.0, 0
+        for _ in range(self.cfg.update_iters):
+            for idx in minibatches(n, mb, device=self.device):
+                lr_, lc_ = self.critic_step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
+                self.actor_optimizer.zero_grad()
+                loss = self.actor_loss(batch, idx, adv)
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+                self.actor_optimizer.step()
+                actor_losses.append(float(loss.detach()))
+                critic_r.append(lr_)
+                critic_c.append(lc_)
+            passes += 1
+            with torch.no_grad():
+                kl = ppo_kl(old, self.actor(batch.obs))
+            if kl > self.cfg.target_kl:
+                break
+        info.update({"losses/actor": _mean(actor_losses), "losses/critic_r": _mean(critic_r),
+                     "losses/critic_c": _mean(critic_c), "charts/kl": kl, "charts/update_passes": float(passes)})
+        return info

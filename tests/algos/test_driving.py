@@ -1,0 +1,50 @@
+"""Each algorithm trains two (tiny) epochs on real WOMD scenarios through libsumo, and the policy exports."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from srpl_sumo.algos import ALGORITHMS, load_policy, train
+from srpl_sumo.algos.config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
+
+pytest.importorskip("srpl_sumo.env.driving_env")
+
+
+@pytest.fixture(scope="module")
+def cache_root(tmp_path_factory):
+    return tmp_path_factory.mktemp("sumo_nets")
+
+
+def _config(algo: str, scenarios, cache_root, **kw) -> TrainConfig:
+    return TrainConfig(algo=algo, env_id=DRIVING_ENV_ID, total_steps=256, steps_per_epoch=128, seed=0,
+                       cost_limit=DRIVING_COST_LIMIT,
+                       env_kwargs={"scenarios": [str(scenarios / "womd_scenarionet")], "traffic": "reactive",
+                                   "cache_root": str(cache_root)}, **kw)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_two_epochs_on_real_scenarios(algo, shared_scenarios, cache_root, tmp_path):
+    run = train(_config(algo, shared_scenarios, cache_root), tmp_path / algo, progress=False)
+    with open(run / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["env_steps"]) for r in rows] == [128, 256]
+    assert all(np.isfinite(float(r["losses/critic_r"])) for r in rows)
+    policy = load_policy(run)
+    act = policy.act(np.full((4, 156), 0.5, np.float32))
+    assert act.shape == (4, 2) and np.all(np.isfinite(act))
+
+
+@pytest.mark.slow
+def test_srpl_agent_on_real_scenarios(shared_scenarios, cache_root, tmp_path):
+    pytest.importorskip("srpl_sumo.srpl.augmenter")
+    from srpl_sumo.srpl import S2CConfig
+
+    s2c = S2CConfig(updates_per_epoch=5, min_buffer_size=16, batch_size=32)
+    run = train(_config("ppo_lag", shared_scenarios, cache_root, srpl=True, s2c=s2c), tmp_path / "s", progress=False)
+    policy = load_policy(run / "final.pt")
+    assert policy.actor.mean[0].in_features == 156 + s2c.n_bins
+    assert policy.act(np.full((2, 156), 0.5, np.float32)).shape == (2, 2)

@@ -1,0 +1,173 @@
+"""The training runner on the toy env: determinism, resume after a kill, short epochs, checkpoints, SRPL hook."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from srpl_sumo.algos import ALGORITHMS, TOY_ENV_ID, PPOConfig, TrainConfig, load_policy, train
+from srpl_sumo.algos.core.trainer import Trainer, load_checkpoint
+from srpl_sumo.cli import main
+
+
+def _config(**kw) -> TrainConfig:
+    base = dict(algo="ppo_lag", env_id=TOY_ENV_ID, total_steps=400, steps_per_epoch=200, num_envs=4,
+                hidden_sizes=(16,), cost_limit=2.5, seed=3)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def _rows(run: Path) -> list[dict[str, str]]:
+    with open(run / "progress.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_same_seed_gives_identical_progress_csv(tmp_path, algo):
+    a = train(_config(algo=algo), tmp_path / "a", progress=False)
+    b = train(_config(algo=algo), tmp_path / "b", progress=False)
+    text = (a / "progress.csv").read_text()
+    assert text == (b / "progress.csv").read_text()
+    assert len(_rows(a)) == 2
+    c = train(_config(algo=algo, seed=4), tmp_path / "c", progress=False)
+    assert (c / "progress.csv").read_text() != text
+
+
+def test_steps_below_one_epoch_run_one_shorter_epoch(tmp_path):
+    run = train(_config(total_steps=60, steps_per_epoch=1000), tmp_path / "r", progress=False)
+    rows = _rows(run)
+    assert len(rows) == 1 and int(rows[0]["env_steps"]) == 60
+    state = load_checkpoint(run / "final.pt")
+    assert state["epoch"] == 1 and state["env_steps"] == 60
+
+
+def test_run_dir_contents_and_policy_export(tmp_path):
+    run = train(_config(), tmp_path / "r", progress=False)
+    for name in ("config.json", "versions.json", "progress.csv", "timing.csv", "final.pt", "checkpoints/last.pt"):
+        assert (run / name).is_file(), name
+    state = torch.load(run / "checkpoints" / "last.pt", weights_only=True)
+    assert state["env_steps"] == 400 and "lagrange" in state["learner"]["multipliers"]
+    assert state["normalizer"]["count"] > 0 and state["rng"]["torch"].dtype == torch.uint8
+    policy = load_policy(run)
+    obs = np.random.default_rng(0).random((5, 3), dtype=np.float32)
+    act = policy.act(obs)
+    assert act.shape == (5, 2) and np.all(np.abs(act) <= 1)
+    np.testing.assert_array_equal(act, policy.act(obs))
+    assert not np.array_equal(policy.act(obs, deterministic=False), act)
+    with pytest.raises(ValueError, match=r"obs must have shape \(B, 3\)"):
+        policy.act(np.zeros((2, 5)))
+
+
+def test_resume_continues_from_the_checkpoint(tmp_path):
+    run = train(_config(total_steps=400), tmp_path / "r", progress=False)
+    assert len(_rows(run)) == 2
+    train(_config(total_steps=800), run, progress=False)
+    rows = _rows(run)
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4]
+    assert int(rows[-1]["env_steps"]) == 800
+    with pytest.raises(ValueError, match=r"config.json: algo: the run directory holds a different run"):
+        train(_config(algo="cpo", total_steps=800), run, progress=False)
+
+
+def test_resume_after_kill_loses_at_most_one_epoch(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "srpl_sumo.cli", "train", "--algo", "ppo", "--env-id", TOY_ENV_ID,
+           "--steps", "6000", "--steps-per-epoch", "100", "--hidden", "8", "--seed", "1", "--out", str(out),
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ckpt = out / "checkpoints" / "last.pt"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if ckpt.exists() and load_checkpoint(ckpt)["epoch"] >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = len(_rows(out))
+    saved = load_checkpoint(ckpt)["epoch"]
+    assert killed_at - saved <= 1  # at most the epoch after the last checkpoint is lost
+    assert main(cmd[3:]) == 0
+    rows = _rows(out)
+    assert [int(r["epoch"]) for r in rows] == list(range(1, 61))
+    assert int(rows[-1]["env_steps"]) == 6000
+
+
+def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):
+    code = main(["train", "--algo", "ppo", "--env-id", TOY_ENV_ID, "--steps", "0", "--out", str(tmp_path / "x"),
+                 "--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "srpl-sumo train: TrainConfig.total_steps: must be a positive int, got 0"
+    assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "y")]) == 2
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(ValueError, match="TrainConfig.algo: must be one of"):
+        TrainConfig(algo="sac")
+    with pytest.raises(ValueError, match="PPOConfig.clip_ratio"):
+        PPOConfig(clip_ratio=-1)
+    with pytest.raises(ValueError, match="TrainConfig.algo_config: must be a PPOLagConfig"):
+        TrainConfig(algo="ppo_lag", algo_config=PPOConfig())
+    cfg = _config(algo_config={"lambda_lr": 0.5})
+    assert cfg.algo_config.lambda_lr == 0.5
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_srpl_hook_wiring(tmp_path, standin_augmenter):
+    cfg = _config(srpl=True, total_steps=400, s2c=None)
+    aug = standin_augmenter(obs_dim=3, extra_dim=4)
+    trainer = Trainer(cfg, tmp_path / "s", augmenter=aug, progress=False)
+    assert trainer.learner.actor.mean[0].in_features == 3 + 4
+    assert trainer.learner.reward_critic.net[0].in_features == 3 + 4
+    assert trainer.learner.cost_critic.net[0].in_features == 3 + 4
+    update = trainer.learner.update
+
+    def logged_update(batch, jc):
+        aug.events.append("policy_update")
+        before = [p.detach().clone() for p in aug.model.parameters()]
+        out = update(batch, jc)
+        for b, p in zip(before, aug.model.parameters()):  # no gradient step reaches the S2C model
+            torch.testing.assert_close(b, p.detach(), rtol=0, atol=0)
+        assert all(p.grad is None for p in aug.model.parameters())
+        # the network input is [normalise(raw), S2C(raw)]: its last 4 columns are probabilities
+        np.testing.assert_allclose(batch.obs[:, 3:].sum(-1).numpy(), 1.0, rtol=1e-5)
+        return out
+
+    trainer.learner.update = logged_update
+    run = trainer.run()
+    ev = [e for e in aug.events if e != "add_episode"]
+    assert ev == ["s2c_update", "policy_update"] * 2  # S2C trains once per epoch, before the policy
+    assert len(aug.episodes) == 400 // 20  # every finished episode, with its raw observations
+    obs, costs, truncated = aug.episodes[0]
+    assert obs.shape == (20, 3) and costs.shape == (20,) and truncated is True
+    assert obs.min() >= 0 and obs.max() <= 1  # raw, not normalised
+    rows = _rows(run)
+    assert "s2c/loss" in rows[0] and float(rows[1]["s2c/loss"]) == 0.5
+    state = load_checkpoint(run / "checkpoints" / "last.pt")
+    assert state["augmenter"]["updates"] == 2
+    policy = load_policy(run, augmenter=standin_augmenter(obs_dim=3, extra_dim=4, seed=9))
+    torch.testing.assert_close(policy.augmenter.model.bias, aug.model.bias)
+    assert policy.act(np.zeros((2, 3), np.float32)).shape == (2, 2)
+
+
+def test_srpl_with_the_real_augmenter(tmp_path):
+    pytest.importorskip("srpl_sumo.srpl.augmenter")
+    from srpl_sumo.srpl import S2CConfig
+
+    s2c = S2CConfig(hidden=(16,), batch_size=32, updates_per_epoch=2, min_buffer_size=20, buffer_size=1000,
+                    heldout_size=200)
+    run = train(_config(srpl=True, s2c=s2c, total_steps=400), tmp_path / "s", progress=False)
+    policy = load_policy(run / "final.pt")
+    assert policy.augmenter is not None and policy.augmenter.extra_dim == s2c.n_bins
+    assert policy.act(np.zeros((3, 3), np.float32)).shape == (3, 2)
+    assert any(k.startswith("s2c/") for k in _rows(run)[-1])
