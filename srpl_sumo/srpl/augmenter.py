@@ -24,8 +24,10 @@ class SRPLAugmenter:
     """Owns the online S2C model, its target copy, the label buffers and the S2C optimiser.
 
     The learner calls, per epoch: `augment` on every observation it feeds to the policy and critics
-    (rollout and update alike), `add_episode` for every finished (or cut) episode, then `update()` once
-    after the policy update. The appended probabilities come from the target model and carry no gradient.
+    during the rollout (the update reuses those stored inputs, so old log-probabilities stay valid),
+    `add_episode` for every finished episode, then `update()` once before the policy update; a new
+    target model takes effect from the next rollout. The appended probabilities come from the target
+    model and carry no gradient.
     """
 
     def __init__(self, obs_dim: int, config: S2CConfig | None = None, seed: int = 0, device: str = "cpu") -> None:
