@@ -1,0 +1,104 @@
+"""The study's experiment matrix: train, evaluate, test and report (python benchmarks/run_matrix.py -h).
+
+With no arguments it runs the `quick` preset (both synthetic flavours as WOMD-like and NuPlan-like sets,
+all ten agents, one seed) and writes reports/quick/. Rerunning the same command resumes: finished cells
+are skipped, unfinished training runs continue from their checkpoints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from srpl_sumo.harness import ALL_ALGOS, PRESETS, RunLockedError, make_backend, run_matrix
+from srpl_sumo.harness.spec import MatrixSpec
+
+
+def _ints(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(t) for t in text.replace(",", " ").split())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers like '0,1,2', got {text!r}") from None
+
+
+def _algos(text: str) -> tuple[str, ...]:
+    names = tuple(t for t in text.replace(",", " ").split() if t)
+    bad = [n for n in names if n not in ALL_ALGOS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown algorithm(s) {bad}; choose from {', '.join(ALL_ALGOS)}")
+    return names
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", choices=sorted(PRESETS), default="quick", help="matrix preset (default: quick)")
+    p.add_argument("--womd", metavar="PATH", help="WOMD-style scenarios (file or folder, any supported format)")
+    p.add_argument("--nuplan", metavar="PATH", help="NuPlan-style scenarios (file or folder, any supported format)")
+    p.add_argument("--algos", type=_algos, help=f"comma-separated subset of {','.join(ALL_ALGOS)}")
+    p.add_argument("--seeds", type=_ints, help="comma-separated training seeds, e.g. 0,1,2,3")
+    p.add_argument("--steps", type=int, help="environment steps per training run")
+    p.add_argument("--out", type=Path, help="run directory (default: reports/<run name>/)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="where cells run (default: local)")
+    p.add_argument("--workers", type=int, help="parallel cells (local: processes; ray with no address: CPUs); "
+                                               "default: all cores")
+    p.add_argument("--ray-address", help="address of a running Ray cluster (e.g. auto or ray://host:10001)")
+    p.add_argument("--cache", type=Path, default=Path("sumo_nets"), help="network conversion cache (default: sumo_nets)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p
+
+
+def resolve_spec(args: argparse.Namespace) -> MatrixSpec:
+    """The preset narrowed by the flags."""
+    spec = PRESETS[args.preset]
+    datasets = tuple(dataclasses.replace(d, source=str(Path(src).resolve())) if src else d
+                     for d, src in ((d, {"womd": args.womd, "nuplan": args.nuplan}.get(d.key)) for d in spec.datasets))
+    steps_per_epoch = None
+    if args.steps is not None and args.steps < spec.steps_per_epoch:
+        steps_per_epoch = args.steps
+    return spec.narrowed(datasets=datasets, algos=args.algos, seeds=args.seeds, total_steps=args.steps,
+                         steps_per_epoch=steps_per_epoch)
+
+
+def run_name(spec: MatrixSpec) -> str:
+    """The preset's name when unchanged, else name-<spec hash> (so different narrowings never mix)."""
+    return spec.name if spec == PRESETS[spec.name] else f"{spec.name}-{spec.spec_hash()}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        spec = resolve_spec(args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = args.out or Path("reports") / run_name(spec)
+    try:
+        backend = make_backend(args.backend, args.workers, args.ray_address)
+        t0 = time.perf_counter()
+        result = run_matrix(spec, out, backend, cache_root=args.cache, progress=not args.no_progress)
+    except (ValueError, RuntimeError, RunLockedError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+    print(f"run directory: {result.out_dir}")
+    print(f"cells: {len(result.ran)} run, {len(result.skipped)} already finished, {len(result.failed)} failed; "
+          f"wall time {wall:.1f} s ({args.backend} backend, {backend.capacity} parallel)")
+    if "table_i" in result.report:
+        print()
+        print(result.report["table_i"]["md"].read_text(encoding="utf-8"))
+        print(result.report["wilcoxon"]["md"].read_text(encoding="utf-8"))
+    print(f"index: {result.report.get('index')}")
+    blocked = [cid for cid, err in result.failed.items() if err.startswith("blocked by")]
+    for cid, err in result.failed.items():
+        if cid not in blocked:
+            print(f"FAILED {cid}: {err}", file=sys.stderr)
+    if blocked:
+        print(f"{len(blocked)} cells not run because a cell they need failed", file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""`run_matrix`: run every unfinished cell of a spec on a backend, then write the report.
+
+Resumable by construction: a cell with a `done.json` is skipped, an unfinished training cell resumes
+from its checkpoint, and a cell is submitted as soon as the cells it reads are finished. One runner per
+run directory at a time (an advisory lock). A failed cell is reported in one line and its dependants
+are skipped; the other cells go on, and rerunning the command retries what failed.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from srpl_sumo.harness.backends import Backend, LocalBackend
+from srpl_sumo.harness.cells import Cell, CellFn, describe_failure, execute_cell, is_done, matrix_cells, run_cell
+from srpl_sumo.harness.spec import MatrixSpec
+from srpl_sumo.utils.io import atomic_write_json
+from srpl_sumo.utils.provenance import versions
+
+
+@dataclass
+class MatrixResult:
+    """What one `run_matrix` call did."""
+
+    out_dir: Path
+    """The run directory."""
+    ran: list[str] = field(default_factory=list)
+    """Cells executed (and finished) by this call."""
+    skipped: list[str] = field(default_factory=list)
+    """Cells already finished before this call."""
+    failed: dict[str, str] = field(default_factory=dict)
+    """Cell id -> one-line error (dependants of a failed cell included, as 'blocked by ...')."""
+    report: dict[str, Any] = field(default_factory=dict)
+    """Paths written by the report stage."""
+    wall_s: float = 0.0
+    """Wall time of this call."""
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+class RunLockedError(RuntimeError):
+    pass
+
+
+def _lock(out_dir: Path):
+    f = open(out_dir / ".run.lock", "a+")  # noqa: SIM115  (held open for the run: the lock lives with it)
+    try:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise RunLockedError(f"{out_dir}: another run_matrix is writing this run directory") from None
+    return f
+
+
+def _check_spec(spec: MatrixSpec, out_dir: Path) -> None:
+    path = out_dir / "spec.json"
+    new = spec.to_dict()
+    if path.is_file():
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if old != new:
+            keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise ValueError(f"{path}: {', '.join(keys)}: the run directory holds a different matrix; "
+                             "rerun with the same arguments or choose another --out")
+    else:
+        atomic_write_json(path, new)
+
+
+def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | None = None, *,
+               cell_fn: CellFn = execute_cell, cells: list[Cell] | None = None, report: bool = True,
+               cache_root: str | os.PathLike = "sumo_nets", progress: bool = True,
+               on_event: Callable[[str, str], None] | None = None) -> MatrixResult:
+    """Run the matrix into `out_dir` (resuming whatever an earlier call left) and write its report.
+
+    `cell_fn` and `cells` exist for tests (a trivial cell function, a hand-made cell list); `on_event`
+    receives ('start' | 'done' | 'failed', cell_id).
+    """
+    t0 = time.perf_counter()
+    out = Path(out_dir).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out)
+    backend = backend or LocalBackend()
+    result = MatrixResult(out)
+    try:
+        _check_spec(spec, out)
+        atomic_write_json(out / "versions.json", versions())
+        all_cells = cells if cells is not None else matrix_cells(spec)
+        by_id = {c.cell_id: c for c in all_cells}
+        for c in all_cells:
+            missing = [d for d in c.deps if d not in by_id]
+            if missing:
+                raise ValueError(f"{c.cell_id}: deps: unknown cells {missing}")
+        done = {c.cell_id for c in all_cells if is_done(out, c.cell_id)}
+        result.skipped = [c.cell_id for c in all_cells if c.cell_id in done]
+        context = {"cache_root": str(Path(cache_root).resolve())}
+        _schedule(all_cells, done, out, backend, cell_fn, context, result, progress, on_event)
+        if report:
+            from srpl_sumo.harness.collect import build_report
+
+            result.report = build_report(spec, out, wall_s=time.perf_counter() - t0, failed=result.failed)
+    finally:
+        backend.close()
+        result.wall_s = time.perf_counter() - t0
+        atomic_write_json(out / "run.json", {"ran": result.ran, "skipped": result.skipped, "failed": result.failed,
+                                             "wall_s": round(result.wall_s, 2), "backend": backend.name})
+        lock.close()
+    return result
+
+
+def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
+              context: Mapping[str, Any], result: MatrixResult, progress: bool,
+              on_event: Callable[[str, str], None] | None) -> None:
+    from tqdm import tqdm
+
+    pending = [c for c in cells if c.cell_id not in done]
+    if not pending:
+        return
+    backend.start()
+    running: dict[Any, Cell] = {}
+    bar = tqdm(total=len(cells), initial=len(done), unit="cell", desc="matrix", disable=not progress,
+               dynamic_ncols=True)
+    try:
+        while pending or running:
+            changed = True
+            while changed:  # a failure blocks its dependants, and theirs
+                changed = False
+                for c in list(pending):
+                    blocked = [d for d in c.deps if d in result.failed]
+                    if blocked:
+                        pending.remove(c)
+                        result.failed[c.cell_id] = f"blocked by failed cell {blocked[0]}"
+                        bar.update(1)
+                        changed = True
+            for c in list(pending):
+                if len(running) < backend.capacity and all(d in done for d in c.deps):
+                    pending.remove(c)
+                    cpus = int(c.params.get("num_workers", 1)) if c.kind == "train" else 1
+                    running[backend.submit(run_cell, cell_fn, c, str(out), dict(context), cpus=cpus)] = c
+                    if on_event:
+                        on_event("start", c.cell_id)
+            if not running:
+                if pending:  # nothing can start: dependencies that will never finish
+                    for c in pending:
+                        result.failed[c.cell_id] = "dependencies not finished"
+                    pending.clear()
+                break
+            for handle in backend.wait_any(list(running)):
+                c = running.pop(handle)
+                try:
+                    res = backend.result(handle)
+                except Exception as exc:  # noqa: BLE001  (worker died: the cell is unfinished, a rerun retries it)
+                    res = {"ok": False, "error": str(exc)}
+                bar.update(1)
+                if res.get("ok"):
+                    done.add(c.cell_id)
+                    result.ran.append(c.cell_id)
+                    if on_event:
+                        on_event("done", c.cell_id)
+                else:
+                    result.failed[c.cell_id] = res.get("error", "failed")
+                    bar.write(f"{c.cell_id}: {result.failed[c.cell_id]} (traceback: {describe_failure(out, c.cell_id)})")
+                    if on_event:
+                        on_event("failed", c.cell_id)
+    finally:
+        bar.close()

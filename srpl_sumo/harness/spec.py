@@ -1,0 +1,205 @@
+"""The experiment matrix: algorithms x {baseline, SRPL} x datasets x seeds, plus what is evaluated on it.
+
+A `MatrixSpec` is expanded into cells (see `cells.py`): per dataset one data cell (split, conversion,
+statistics), one training cell per agent and seed, evaluation cells (in-distribution, cross-dataset,
+the Expert, robustness per noise level) and stabilisation cells. Cell ids are derived from the
+parameters, so a rerun of the same spec finds the same cells.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+ALL_ALGOS = ("cpo", "ppo_lag", "trpo_pid", "crpo", "p3o")
+"""The study's five safe-RL algorithms, in its column order."""
+SYNTHETIC_FLAVOURS = {"womd": "womd-like", "nuplan": "nuplan-like"}
+"""Synthetic stand-in for each dataset key."""
+DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan"}
+"""Display names used in the tables."""
+
+
+def _fail(cls: str, name: str, why: str, value: object) -> None:
+    raise ValueError(f"{cls}.{name}: {why}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """One dataset of the matrix: where its scenarios come from and how many go to each split."""
+
+    key: str
+    """Short id used in cell ids and file names: 'womd' or 'nuplan'."""
+    source: str = "synthetic"
+    """'synthetic' (generated with the key's flavour) or a path to user data (any supported format)."""
+    train_count: int = 10
+    """Training scenarios (study: 5,000); with user data, at most what the files hold."""
+    val_count: int = 5
+    """Validation scenarios (study: 1,000), disjoint from training."""
+
+    @property
+    def title(self) -> str:
+        return DATASET_TITLES.get(self.key, self.key)
+
+    @property
+    def synthetic(self) -> bool:
+        return self.source == "synthetic"
+
+    def __post_init__(self) -> None:
+        if not self.key.isidentifier():
+            _fail("DatasetSpec", "key", "must be a short identifier", self.key)
+        if self.synthetic and self.key not in SYNTHETIC_FLAVOURS:
+            _fail("DatasetSpec", "key", f"synthetic data needs one of {sorted(SYNTHETIC_FLAVOURS)}", self.key)
+        for name in ("train_count", "val_count"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                _fail("DatasetSpec", name, "must be a positive int", v)
+
+
+@dataclass(frozen=True)
+class MatrixSpec:
+    """Everything a matrix run depends on; its hash names the run directory's contents."""
+
+    name: str
+    """Preset name (the default run directory is reports/<name> or reports/<name>-<hash>)."""
+    datasets: tuple[DatasetSpec, ...]
+    """Datasets; the first is the robustness/stabilisation dataset (the study: WOMD)."""
+    algos: tuple[str, ...] = ALL_ALGOS
+    """Algorithms (each trained without and with SRPL)."""
+    srpl: tuple[bool, ...] = (False, True)
+    """SRPL variants trained per algorithm."""
+    seeds: tuple[int, ...] = (0,)
+    """Training seeds (study: 4)."""
+    total_steps: int = 20_000
+    """Environment steps per training run (study: 3.84 M)."""
+    steps_per_epoch: int = 2_000
+    """Environment steps per epoch."""
+    num_workers: int = 1
+    """Environments per training run (1: in-process, which suits one cell per core)."""
+    hidden_sizes: tuple[int, ...] = (512, 256, 128)
+    """Actor/critic hidden widths (study: [512, 256, 128])."""
+    train_overrides: Mapping[str, Any] = field(default_factory=dict)
+    """Extra TrainConfig fields (e.g. {'algo_config': {'update_iters': 10}}); JSON-able."""
+    split_seed: int = 0
+    """Seed of the synthetic generation and of the train/validation split."""
+    eval_seed: int = 0
+    """Seed of every evaluation (same for all agents: paired by scenario)."""
+    traffic: str = "reactive"
+    """Background traffic mode of training and evaluation (the study: reactive)."""
+    cross_dataset: bool = True
+    """Also evaluate every agent zero-shot on the other datasets' validation sets (Table II)."""
+    robustness_sigmas: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2)
+    """Lidar noise levels of the robustness evaluation (empty: skipped)."""
+    robustness_scenarios: int = 5
+    """Validation scenarios per noise level (study: 500), the first of the validation split."""
+    stabilisation_sigmas: tuple[float, ...] = (0.01, 0.1)
+    """Noise levels of the action-output comparison (empty: skipped)."""
+    stabilisation_observations: int = 100
+    """Observations the action outputs are compared on (study: 100)."""
+    stabilisation_repeats: int = 10
+    """Noise draws per observation."""
+
+    def __post_init__(self) -> None:
+        cls = "MatrixSpec"
+        object.__setattr__(self, "datasets", tuple(self.datasets))
+        object.__setattr__(self, "algos", tuple(self.algos))
+        object.__setattr__(self, "srpl", tuple(bool(s) for s in self.srpl))
+        object.__setattr__(self, "seeds", tuple(self.seeds))
+        object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
+        object.__setattr__(self, "robustness_sigmas", tuple(float(s) for s in self.robustness_sigmas))
+        object.__setattr__(self, "stabilisation_sigmas", tuple(float(s) for s in self.stabilisation_sigmas))
+        object.__setattr__(self, "train_overrides", json.loads(json.dumps(dict(self.train_overrides))))
+        if not self.datasets:
+            _fail(cls, "datasets", "must name at least one dataset", self.datasets)
+        keys = [d.key for d in self.datasets]
+        if len(set(keys)) != len(keys):
+            _fail(cls, "datasets", "keys must be distinct", keys)
+        if not self.algos or any(a not in ALL_ALGOS for a in self.algos):
+            _fail(cls, "algos", f"must be a non-empty subset of {list(ALL_ALGOS)}", self.algos)
+        if len(set(self.algos)) != len(self.algos):
+            _fail(cls, "algos", "must not repeat", self.algos)
+        if not self.srpl or len(set(self.srpl)) != len(self.srpl):
+            _fail(cls, "srpl", "must be (False,), (True,) or (False, True)", self.srpl)
+        if not self.seeds or any(not isinstance(s, int) or s < 0 for s in self.seeds) or len(set(self.seeds)) != len(
+                self.seeds):
+            _fail(cls, "seeds", "must be distinct ints >= 0", self.seeds)
+        for name in ("total_steps", "steps_per_epoch", "num_workers", "robustness_scenarios",
+                     "stabilisation_observations", "stabilisation_repeats"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                _fail(cls, name, "must be a positive int", v)
+        for name in ("robustness_sigmas", "stabilisation_sigmas"):
+            v = getattr(self, name)
+            if any(not math.isfinite(s) or s < 0 for s in v):
+                _fail(cls, name, "noise levels must be finite and >= 0", v)
+        if self.traffic not in ("reactive", "replay", "none"):
+            _fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able form (spec.json of a run)."""
+        d = dataclasses.asdict(self)
+        d["datasets"] = [dataclasses.asdict(x) for x in self.datasets]
+        return json.loads(json.dumps(d, default=list))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> MatrixSpec:
+        d = dict(d)
+        d["datasets"] = tuple(DatasetSpec(**x) for x in d["datasets"])
+        return cls(**d)
+
+    def spec_hash(self) -> str:
+        """Short content hash: two specs with the same hash produce the same cells."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:10]
+
+    def dataset(self, key: str) -> DatasetSpec:
+        for d in self.datasets:
+            if d.key == key:
+                return d
+        raise KeyError(key)
+
+    def narrowed(self, **changes: Any) -> MatrixSpec:
+        """A copy with some fields replaced (None values ignored), validated again."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+
+def _datasets(train: int, val: int, womd: str = "synthetic", nuplan: str = "synthetic") -> tuple[DatasetSpec, ...]:
+    return (DatasetSpec("womd", womd, train, val), DatasetSpec("nuplan", nuplan, train, val))
+
+
+PRESETS: dict[str, MatrixSpec] = {
+    # tests: one algorithm, baseline and SRPL, both datasets, a two-epoch run on tiny networks
+    "smoke": MatrixSpec(
+        name="smoke", datasets=_datasets(3, 2), algos=("ppo_lag",), seeds=(0,), total_steps=600,
+        steps_per_epoch=300, hidden_sizes=(32, 32),
+        train_overrides={"algo_config": {"update_iters": 4},
+                         "s2c": {"hidden": (32, 32), "updates_per_epoch": 5, "min_buffer_size": 100}},
+        robustness_sigmas=(0.0, 0.1), robustness_scenarios=2, stabilisation_sigmas=(0.01, 0.1),
+        stabilisation_observations=20, stabilisation_repeats=3),
+    # default: all ten agents on both synthetic sets, one seed, budgets that fit 30 minutes on 2 cores
+    "quick": MatrixSpec(
+        name="quick", datasets=_datasets(20, 20), seeds=(0,), total_steps=20_000, steps_per_epoch=2_000,
+        hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}},
+        robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=10,
+        stabilisation_observations=100, stabilisation_repeats=10),
+    # the study's protocol
+    "paper": MatrixSpec(
+        name="paper", datasets=_datasets(5_000, 1_000), seeds=(0, 1, 2, 3), total_steps=3_840_000,
+        steps_per_epoch=20_000, num_workers=4, hidden_sizes=(512, 256, 128),
+        robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=500,
+        stabilisation_observations=100, stabilisation_repeats=10),
+}
+"""Named matrices; `benchmarks/run_matrix.py --preset NAME` narrows them with its flags.
+
+- smoke (tests, ~1 min on 2 cores): PPOLag x {base, SRPL} x 2 synthetic sets (3 train / 2 val), 600
+  steps, (32, 32) networks, sigma {0, 0.1}, 20 stabilisation observations: 21 cells.
+- quick (default, ~15 min on 2 quiet cores): all ten agents x 2 synthetic sets (20 train / 20 val), one
+  seed, 20,000 steps of 2,000 per epoch, (128, 128) networks, all six sigmas on 10 scenarios, 100
+  stabilisation observations: 135 cells.
+- paper: the study's protocol, 3.84 M steps, 4 seeds, 5,000 / 1,000 scenarios, [512, 256, 128],
+  500 robustness scenarios, 4 environments per training run: 525 cells. Pre-convert large user sets
+  with `srpl-sumo convert PATH --jobs N` (the data cell then only hits the cache).
+"""

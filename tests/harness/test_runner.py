@@ -1,0 +1,129 @@
+"""The runner's bookkeeping with trivial cells: skip finished, resume, failures, locking, kill and rerun."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from harness_fake_cells import chain, chain_cell, executions
+
+from srpl_sumo.harness import PRESETS, LocalBackend, RunLockedError, matrix_cells, run_matrix
+from srpl_sumo.harness.cells import cell_dir
+
+SPEC = PRESETS["smoke"]
+HERE = Path(__file__).resolve().parent
+
+
+def _values(run_dir: Path, cells) -> dict[str, int]:
+    return {c.cell_id: json.loads((cell_dir(run_dir, c.cell_id) / "value.json").read_text())["value"] for c in cells}
+
+
+def test_runs_in_dependency_order_and_skips_finished(tmp_path):
+    cells = chain(3)
+    first = run_matrix(SPEC, tmp_path, LocalBackend(2), cell_fn=chain_cell, cells=cells, report=False,
+                       progress=False)
+    assert first.ok and sorted(first.ran) == sorted(c.cell_id for c in cells) and not first.skipped
+    assert _values(tmp_path, cells)["eval-2"] == 1 + 30 + 100
+    assert all((cell_dir(tmp_path, c.cell_id) / "done.json").is_file() for c in cells)
+    second = run_matrix(SPEC, tmp_path, LocalBackend(2), cell_fn=chain_cell, cells=cells, report=False,
+                        progress=False)
+    assert second.ran == [] and sorted(second.skipped) == sorted(first.ran)
+    assert sorted(executions(tmp_path)) == sorted(first.ran)  # nothing executed twice
+
+
+def test_failure_is_one_line_blocks_dependants_and_rerun_retries(tmp_path, monkeypatch):
+    cells = chain(2)
+    monkeypatch.setenv("FAKE_FAIL_ON", "train-0")
+    res = run_matrix(SPEC, tmp_path, LocalBackend(1), cell_fn=chain_cell, cells=cells, report=False, progress=False)
+    assert res.failed["train-0"] == "ValueError: train-0: params.value: refused on purpose"
+    assert res.failed["eval-0"] == "blocked by failed cell train-0"
+    assert {"data", "train-1", "eval-1"} <= set(res.ran)
+    assert "Traceback" in (cell_dir(tmp_path, "train-0") / "error.txt").read_text()
+    monkeypatch.delenv("FAKE_FAIL_ON")
+    again = run_matrix(SPEC, tmp_path, LocalBackend(1), cell_fn=chain_cell, cells=cells, report=False,
+                       progress=False)
+    assert again.ok and sorted(again.ran) == ["eval-0", "train-0"]
+    assert not (cell_dir(tmp_path, "train-0") / "error.txt").exists()
+
+
+def test_other_spec_in_same_directory_is_refused(tmp_path):
+    run_matrix(SPEC, tmp_path, LocalBackend(1), cell_fn=chain_cell, cells=chain(1), report=False, progress=False)
+    other = SPEC.narrowed(total_steps=SPEC.total_steps * 2)
+    with pytest.raises(ValueError, match="spec.json: total_steps: the run directory holds a different matrix"):
+        run_matrix(other, tmp_path, LocalBackend(1), cell_fn=chain_cell, cells=chain(1), report=False, progress=False)
+
+
+def test_second_runner_on_same_directory_is_refused(tmp_path):
+    script = ("import sys, time; sys.path.insert(0, sys.argv[2]);"
+              "from harness_fake_cells import chain, chain_cell;"
+              "from srpl_sumo.harness import PRESETS, LocalBackend, run_matrix;"
+              "run_matrix(PRESETS['smoke'], sys.argv[1], LocalBackend(1), cell_fn=chain_cell,"
+              " cells=chain(1, steps=40, sleep_s=0.1), report=False, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path), str(HERE)])
+    try:
+        deadline = time.time() + 60
+        while not (cell_dir(tmp_path, "data") / "done.json").exists():
+            assert time.time() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        with pytest.raises(RunLockedError, match="another run_matrix is writing"):
+            run_matrix(SPEC, tmp_path, LocalBackend(1), cell_fn=chain_cell, cells=chain(1), report=False,
+                       progress=False)
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_killed_run_resumes_and_loses_at_most_the_cells_in_progress(tmp_path):
+    """SIGKILL the runner and its workers mid-way; the rerun redoes no finished cell and continues training."""
+    cells = chain(3, steps=30, sleep_s=0.05)
+    script = ("import sys; sys.path.insert(0, sys.argv[2]);"
+              "from harness_fake_cells import chain, chain_cell;"
+              "from srpl_sumo.harness import PRESETS, LocalBackend, run_matrix;"
+              "run_matrix(PRESETS['smoke'], sys.argv[1], LocalBackend(2), cell_fn=chain_cell,"
+              " cells=chain(3, steps=30, sleep_s=0.05), report=False, progress=False)")
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", script, str(killed), str(HERE)], start_new_session=True)
+    deadline = time.time() + 120
+    while not (cell_dir(killed, "train-0") / "done.json").exists():
+        assert time.time() < deadline and proc.poll() is None
+        time.sleep(0.02)
+    time.sleep(0.3)  # the next training cells are mid-way now
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = {c.cell_id: (cell_dir(killed, c.cell_id) / "done.json").stat().st_mtime_ns for c in cells
+                if (cell_dir(killed, c.cell_id) / "done.json").exists()}
+    assert "train-0" in finished and len(finished) < len(cells)
+    partial = [c.cell_id for c in cells if c.cell_id not in finished and (cell_dir(killed, c.cell_id)
+                                                                            / "checkpoint.json").exists()]
+    assert partial, "expected a training cell killed mid-way"
+    rerun = run_matrix(SPEC, killed, LocalBackend(2), cell_fn=chain_cell, cells=cells, report=False, progress=False)
+    assert rerun.ok and sorted(rerun.skipped) == sorted(finished)
+    assert sorted(rerun.ran) == sorted({c.cell_id for c in cells} - set(finished))
+    for cid, mtime in finished.items():
+        assert (cell_dir(killed, cid) / "done.json").stat().st_mtime_ns == mtime
+    for cid in partial:  # resumed from its checkpoint, not from scratch
+        starts = [int(x) for x in (cell_dir(killed, cid) / "resumed_from.log").read_text().split()]
+        assert starts[0] == 0 and starts[-1] > 0
+    reference = run_matrix(SPEC, tmp_path / "reference", LocalBackend(2), cell_fn=chain_cell, cells=cells,
+                           report=False, progress=False)
+    assert reference.ok and _values(killed, cells) == _values(tmp_path / "reference", cells)
+
+
+def test_matrix_cells_cover_the_study():
+    cells = matrix_cells(PRESETS["paper"])
+    ids = [c.cell_id for c in cells]
+    assert len(ids) == len(set(ids))
+    train = [c for c in cells if c.kind == "train"]
+    assert len(train) == 5 * 2 * 2 * 4 and {c.params["total_steps"] for c in train} == {3_840_000}
+    evals = [c for c in cells if c.kind == "eval"]
+    # per agent: in-distribution + cross-dataset; WOMD agents: 6 noise levels (sigma 0 on 500 scenarios)
+    assert len(evals) == 2 + 80 * 2 + 40 * 6
+    pos = {c.cell_id: i for i, c in enumerate(cells)}
+    assert all(pos[d] < pos[c.cell_id] for c in cells for d in c.deps)
+    assert {c.params["count"] for c in evals if c.params["sigma"] > 0} == {500}

@@ -1,0 +1,120 @@
+"""The real smoke matrix (SUMO, training, evaluation): complete report, kill-and-resume, Ray == local.
+
+One uninterrupted local run is the reference; a run killed with SIGKILL mid-way and rerun, and a run
+on a local Ray instance, must reproduce its tables byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from srpl_sumo.harness import PRESETS, LocalBackend, RayBackend, matrix_cells, run_matrix
+from srpl_sumo.harness.cells import cell_dir
+
+ROOT = Path(__file__).resolve().parents[2]
+CACHE = ROOT / "sumo_nets"
+SPEC = PRESETS["smoke"]
+CELLS = matrix_cells(SPEC)
+COMPARED = ["table_i_in_distribution.md", "table_i_in_distribution.csv", "table_i_in_distribution.tex",
+            "table_ii_cross_dataset.md", "table_ii_cross_dataset.csv", "wilcoxon.md", "wilcoxon.csv",
+            "robustness.csv", "stabilisation.csv", "dataset_statistics.csv", "episodes.csv"]
+
+
+def _tables(run_dir: Path) -> dict[str, str]:
+    return {name: (run_dir / "tables" / name).read_text(encoding="utf-8") for name in COMPARED}
+
+
+def _done(run_dir: Path) -> dict[str, int]:
+    out = {}
+    for c in CELLS:
+        p = cell_dir(run_dir, c.cell_id) / "done.json"
+        if p.exists():
+            out[c.cell_id] = p.stat().st_mtime_ns
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("smoke") / "reference"
+    res = run_matrix(SPEC, out, LocalBackend(2), cache_root=CACHE, progress=False)
+    assert res.ok, res.failed
+    return out
+
+
+def test_smoke_report_is_complete(reference):
+    for stem in ("table_i_in_distribution", "table_ii_cross_dataset", "dataset_statistics", "robustness",
+                 "stabilisation"):
+        for ext in ("md", "tex", "csv"):
+            assert (reference / "tables" / f"{stem}.{ext}").stat().st_size > 0
+    for stem in ("training_womd", "training_nuplan", "robustness", "actions_sigma0.01", "actions_sigma0.1"):
+        assert (reference / "plots" / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (reference / "plots" / f"{stem}.pdf").read_bytes()[:4] == b"%PDF"
+    index = (reference / "index.md").read_text()
+    for f in list((reference / "tables").iterdir()) + list((reference / "plots").iterdir()):
+        assert f"]({f.parent.name}/{f.name})" in index, f.name
+    assert "scenario-set hash `womd/val`" in index and "seeds: 0" in index and "| torch |" in index
+    table = pd.read_csv(reference / "tables" / "table_i_in_distribution.csv")
+    assert set(table["column"]) == {"Expert", "PPOLag", "S-PPOLag"} and table["mean"].notna().all()
+    # the Expert replays the log: it finishes its routes
+    expert_sr = table[(table.column == "Expert") & (table.metric == "SR")]["mean"]
+    assert (expert_sr > 0.5).all()
+    wil = pd.read_csv(reference / "tables" / "wilcoxon.csv")
+    assert len(wil) == 2 * 2 * 2 and set(wil["n"]) == {SPEC.datasets[0].val_count}
+    episodes = pd.read_csv(reference / "tables" / "episodes.csv")
+    # per eval set: the Expert + 4 agents (2 trained in-distribution, 2 cross-dataset), 2 scenarios each
+    assert len(episodes) == 2 * 5 * 2
+    rob = pd.read_csv(reference / "tables" / "robustness.csv")
+    assert sorted(set(rob["sigma"])) == [0.0, 0.1] and len(rob) == 4
+    stab = pd.read_csv(reference / "tables" / "stabilisation.csv")
+    assert sorted(stab["sigma"]) == [0.01, 0.1] and (stab["baseline_var"] > 0).all()
+    split = json.loads((cell_dir(reference, "data-womd") / "split.json").read_text())
+    assert len(split["train"]) == 3 and len(split["val"]) == 2 and not set(split["train"]) & set(split["val"])
+
+
+def test_killed_run_reruns_to_identical_tables_without_redoing_finished_cells(reference, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "run_matrix.py"), "--preset", "smoke", "--out", str(out),
+           "--workers", "2", "--cache", str(CACHE), "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    trains = {c.cell_id for c in CELLS if c.kind == "train"}
+    deadline = time.time() + 600
+    try:
+        while True:  # every training cell finished and evaluation under way: kill mid-way
+            done = _done(out)
+            if trains <= set(done) and len(done) > len(trains) + 4:
+                break
+            assert proc.poll() is None, "the run ended before it could be killed"
+            assert time.time() < deadline
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finished = _done(out)
+    assert len(finished) < len(CELLS), "the run finished before the kill"
+    assert not (out / "tables").exists()
+    rerun = run_matrix(SPEC, out, LocalBackend(2), cache_root=CACHE, progress=False)
+    assert rerun.ok, rerun.failed
+    assert sorted(rerun.skipped) == sorted(finished)
+    assert sorted(rerun.ran) == sorted({c.cell_id for c in CELLS} - set(finished))
+    assert {k: v for k, v in _done(out).items() if k in finished} == finished  # finished cells untouched
+    assert _tables(out) == _tables(reference)
+
+
+@pytest.mark.ray
+def test_ray_backend_gives_the_same_tables(reference, tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    res = run_matrix(SPEC, out, RayBackend(num_cpus=2), cache_root=CACHE, progress=False)
+    assert res.ok, res.failed
+    assert json.loads((out / "run.json").read_text())["backend"] == "ray"
+    assert _tables(out) == _tables(reference)
