@@ -3,16 +3,20 @@
     python benchmarks/bench_env.py [--json] [--steps 300] [--repeats 3]
 
 Rows: policy (random, expert) x traffic (replay, reactive) x set (real WOMD, real nuScenes, synthetic).
-Per row the median over repeats of CPU-time steps/s (the machine may be shared: wall-clock is also shown),
-reset time from the cache (median), SUMO / sensors+reward / rest split, and the ratio of the env step
-to a bare `simulationStep` of the same scenario with the same traffic (the reactive run replayed with
-SUMO only). Last, two worker processes vs one (vector env, CPU-bound speed-up).
+Per row the median over repeats of CPU-time steps/s with resets (the machine may be shared: wall-clock is
+also shown) and of steps alone (random episodes are short, so resets weigh heavily), reset CPU time from
+the cache (median), SUMO / sensors+reward split, and the ratio of the env step's CPU time to a bare
+`simulationStep` (with the same traffic guidance) of the same scenario, measured in the same run. Last,
+two workers vs one, wall-clock (only meaningful on an idle machine; the load average is printed with
+it): through the lockstep vector env (random and expert policies; one worker's reset stalls the other)
+and as independent processes (the workers' own CPU scaling).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import sys
 import time
@@ -31,37 +35,41 @@ def _sets() -> dict[str, dict]:
 
 
 def _run(env, policy: str, steps: int, seed: int) -> dict:
+    """CPU time of steps and of resets kept apart: short random episodes are dominated by resets."""
     rng = np.random.default_rng(seed)
-    resets, n = [], 0
+    resets, n, step_cpu = [], 0, 0.0
     env.timings.update(sumo_s=0.0, sensors_s=0.0, steps=0)
     c0, w0 = time.process_time(), time.perf_counter()
-    t = time.perf_counter()
+    t = time.process_time()
     env.reset(seed=seed)
-    resets.append(time.perf_counter() - t)
+    resets.append(time.process_time() - t)
     while n < steps:
         a = rng.uniform(-1, 1, 2) if policy == "random" else np.zeros(2)
+        t = time.process_time()
         _, _, term, trunc, _ = env.step(a)
+        step_cpu += time.process_time() - t
         n += 1
         if term or trunc:
-            t = time.perf_counter()
+            t = time.process_time()
             env.reset()
-            resets.append(time.perf_counter() - t)
+            resets.append(time.process_time() - t)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     tm = env.timings
-    return {"cpu_steps_per_s": n / cpu, "wall_steps_per_s": n / wall, "reset_ms": 1e3 * float(np.median(resets)),
-            "sumo_ms": 1e3 * tm["sumo_s"] / max(tm["steps"], 1), "sensors_ms": 1e3 * tm["sensors_s"] / max(tm["steps"], 1),
-            "step_ms": 1e3 * wall / n}
+    return {"cpu_steps_per_s": n / cpu, "wall_steps_per_s": n / wall, "step_only_steps_per_s": n / step_cpu,
+            "step_cpu_ms": 1e3 * step_cpu / n, "reset_ms": 1e3 * float(np.median(resets)),
+            "episode_steps": n / len(resets),
+            "sumo_ms": 1e3 * tm["sumo_s"] / max(tm["steps"], 1), "sensors_ms": 1e3 * tm["sensors_s"] / max(tm["steps"], 1)}
 
 
 def _bare_step_ms(env, steps: int) -> float:
-    """Bare simulationStep with the same reactive traffic: the env's own SUMO, stepping only."""
+    """CPU ms of a bare simulationStep with the same reactive traffic (the env's own SUMO, guidance included)."""
     env.reset(seed=0)
     sess = env.session
-    t = time.perf_counter()
+    t = time.process_time()
     for k in range(1, steps + 1):
         env.traffic.before_step(env.prep.first_step + k)
         sess.step()
-    return 1e3 * (time.perf_counter() - t) / steps
+    return 1e3 * (time.process_time() - t) / steps
 
 
 def main() -> int:
@@ -85,7 +93,7 @@ def main() -> int:
                 reps = [_run(env, policy, args.steps, seed) for seed in range(args.repeats)]
                 row = {k: float(np.median([r[k] for r in reps])) for k in reps[0]}
                 row["bare_step_ms"] = _bare_step_ms(env, 80) if traffic == "reactive" else 0.0
-                row["ratio_vs_bare"] = row["step_ms"] / row["bare_step_ms"] if row["bare_step_ms"] else float("nan")
+                row["ratio_vs_bare"] = row["step_cpu_ms"] / row["bare_step_ms"] if row["bare_step_ms"] else float("nan")
                 row.update(set=set_name, traffic=traffic, policy=policy)
                 rows.append(row)
                 env.close()
@@ -94,34 +102,83 @@ def main() -> int:
     if args.json:
         print(json.dumps({"rows": rows, "peak_rss_mb": peak_rss_mb, "workers": scaling}, indent=2))
         return 0
-    print("| set | traffic | policy | steps/s (CPU) | steps/s (wall) | reset ms | SUMO ms | sensors+reward ms | "
-          "bare step ms | env/bare |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| set | traffic | policy | steps/s (CPU, with resets) | steps/s (wall) | steps/s (CPU, steps only) | "
+          "steps/episode | reset ms (CPU) | SUMO ms | sensors+reward ms | bare step ms | env step / bare |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['set']} | {r['traffic']} | {r['policy']} | {r['cpu_steps_per_s']:.0f} | {r['wall_steps_per_s']:.0f} | "
-              f"{r['reset_ms']:.1f} | {r['sumo_ms']:.3f} | {r['sensors_ms']:.3f} | {r['bare_step_ms']:.3f} | "
-              f"{r['ratio_vs_bare']:.1f} |")
+              f"{r['step_only_steps_per_s']:.0f} | {r['episode_steps']:.0f} | {r['reset_ms']:.1f} | {r['sumo_ms']:.3f} | "
+              f"{r['sensors_ms']:.3f} | {r['bare_step_ms']:.3f} | {r['ratio_vs_bare']:.1f} |")
     print(f"\npeak RSS (this process): {peak_rss_mb:.0f} MB")
-    print(f"vector env, random policy, real WOMD reactive: 1 worker {scaling['one']:.0f} steps/s, "
-          f"2 workers {scaling['two']:.0f} steps/s, ratio {scaling['two'] / scaling['one']:.2f}")
+    print(f"\nworkers, real WOMD reactive (wall-clock; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs):")
+    print("| how | policy | 1 worker steps/s | 2 workers steps/s | 2 / 1 |")
+    print("|---|---|---|---|---|")
+    for how, policy in (("vector env (lockstep)", "random"), ("vector env (lockstep)", "expert"),
+                        ("independent processes", "random")):
+        key = ("vec_" if how.startswith("vector") else "free_") + policy
+        one, two = scaling[f"{key}_one"], scaling[f"{key}_two"]
+        print(f"| {how} | {policy} | {one:.0f} | {two:.0f} | {two / one:.2f} |")
     return 0
 
 
 def _two_vs_one(args) -> dict:
+    """Throughput of 1 and 2 workers, interleaved over repeats (median), two ways.
+
+    `vec_*`: the lockstep vector env (`make_vector_env`), random and expert policies: every step waits
+    for the slowest worker, so one worker's reset (tens of ms) stalls the other. `free_*`: the same
+    envs in independent processes (no lockstep), the CPU-bound scaling of the workers themselves.
+    """
+    import multiprocessing as mp
+
     from srpl_sumo.env.vector import make_vector_env
 
-    out = {}
-    for name, n in (("one", 1), ("two", 2)):
-        vec = make_vector_env({"scenarios": str(SHARED / "womd_scenarionet"), "traffic": "reactive",
-                               "cache_root": args.cache_root}, num_envs=n, seed=0, asynchronous=True)
-        rng = np.random.default_rng(0)
-        steps = args.steps
-        t = time.perf_counter()
-        for _ in range(steps):
-            vec.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
-        out[name] = n * steps / (time.perf_counter() - t)
-        vec.close()
-    return out
+    env_kwargs = {"scenarios": str(SHARED / "womd_scenarionet"), "traffic": "reactive", "cache_root": args.cache_root}
+    samples: dict[str, list[float]] = {}
+    for _ in range(args.repeats):
+        for policy in ("random", "expert"):
+            kwargs = dict(env_kwargs, config=_config(policy))
+            for name, n in (("one", 1), ("two", 2)):
+                vec = make_vector_env(kwargs, num_envs=n, seed=0, asynchronous=True)
+                rng = np.random.default_rng(0)
+                t = time.perf_counter()
+                for _ in range(args.steps):
+                    vec.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
+                samples.setdefault(f"vec_{policy}_{name}", []).append(n * args.steps / (time.perf_counter() - t))
+                vec.close()
+        ctx = mp.get_context("spawn")
+        for name, n in (("one", 1), ("two", 2)):
+            with ctx.Pool(n) as pool:
+                pool.map(_free_worker, [(env_kwargs, 10)] * n)  # warm: imports, scenario preparation
+                t = time.perf_counter()
+                pool.map(_free_worker, [(env_kwargs, args.steps)] * n)
+                samples.setdefault(f"free_random_{name}", []).append(n * args.steps / (time.perf_counter() - t))
+    return {k: float(np.median(v)) for k, v in samples.items()}
+
+
+def _config(policy: str):
+    from srpl_sumo.env.driving_env import DrivingConfig
+
+    return DrivingConfig(ego_control="log_replay" if policy == "expert" else "policy")
+
+
+_FREE_ENV = {}
+
+
+def _free_worker(job: tuple[dict, int]) -> int:
+    """Random-policy steps in this pool process's own env (kept between calls)."""
+    env_kwargs, steps = job
+    from srpl_sumo.env.driving_env import ScenarioDrivingEnv
+
+    env = _FREE_ENV.get("env")
+    if env is None:
+        env = _FREE_ENV["env"] = ScenarioDrivingEnv(**env_kwargs)
+        env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2))
+        if term or trunc:
+            env.reset()
+    return steps
 
 
 if __name__ == "__main__":

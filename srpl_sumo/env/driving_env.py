@@ -14,7 +14,7 @@ import numpy as np
 
 from ..scenario.model import Scenario
 from ..sim.ego import BicycleModel, EgoParams, EgoState
-from ..sim.geometry import box_corners, boxes_overlap, wrap_angle
+from ..sim.geometry import box_circles, box_corners, boxes_overlap, wrap_angle
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
 from ..sim.session import SimulationError, SumoOptions, SumoSession, TraCIException
 from ..sim.traffic import (KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, LoggedObjects,
@@ -100,6 +100,10 @@ class PreparedScenario:
     horizon_steps: int
     route_files: list[str]
     ego_route_id: str | None
+
+    @property
+    def ego_radius_m(self) -> float:
+        return 0.5 * math.hypot(self.ego_params.length_m, self.ego_params.width_m)
 
 
 class ScenarioDrivingEnv(gym.Env):
@@ -289,9 +293,10 @@ class ScenarioDrivingEnv(gym.Env):
         self._s_m, self._lat_m, self._ref_heading = prep.reference.project(state.x, state.y, s_prev)
         progress = self._s_m - s_prev
         self._s_max_m = max(self._s_max_m, self._s_m)
-        heading_error = float(wrap_angle(state.heading - self._ref_heading))
+        heading_error = _wrap(state.heading - self._ref_heading)
         ego_box = box_corners(state.x, state.y, state.heading, prep.ego_params.length_m, prep.ego_params.width_m)[0]
-        hit = _crashes(ego_box, frame.corners)
+        circles = box_circles(frame.corners)
+        hit = _crashes(ego_box, frame.corners, circles, prep.ego_radius_m)
         crash = bool(hit.any())
         outside = int((~prep.converted.drivable.contains(ego_box)).sum())
         out_of_road = outside >= cfg.out_of_road_corners
@@ -304,7 +309,7 @@ class ScenarioDrivingEnv(gym.Env):
         terms = reward_terms(cfg.reward, progress, heading_error, self._lat_m, success, failed)
         reward = float(sum(terms.values()))
         cost = step_cost(cfg.reward, crash, out_of_road)
-        obs = self._observe(frame, state, heading_error)
+        obs = self._observe(frame, state, heading_error, circles)
         t2 = time.perf_counter()
         self.timings["sumo_s"] += t1 - t0
         self.timings["sensors_s"] += t2 - t1
@@ -316,12 +321,12 @@ class ScenarioDrivingEnv(gym.Env):
         ep["crash_steps"] += int(crash)
         ep["out_of_road"] = ep["out_of_road"] or out_of_road
         ep["length"] += 1
+        hit_kinds = frame.kind[hit] if crash else ()
         info: dict[str, Any] = {
             "cost": cost, "crash": crash, "out_of_road": out_of_road, "route_completion": rc,
             "arrive_dest": success, **terms,
-            "crash_vehicle": bool((hit & (frame.kind == KIND_VEHICLE)).any()),
-            "crash_human": bool((hit & (frame.kind == KIND_HUMAN)).any()),
-            "crash_object": bool((hit & (frame.kind == KIND_OBJECT)).any()),
+            "crash_vehicle": KIND_VEHICLE in hit_kinds, "crash_human": KIND_HUMAN in hit_kinds,
+            "crash_object": KIND_OBJECT in hit_kinds,
         }
         if sim_error is not None:
             info["simulation_error"] = sim_error
@@ -354,7 +359,7 @@ class ScenarioDrivingEnv(gym.Env):
         x, y, h, v = log[i]
         j = min(i + 1, len(log) - 1)
         ds = float(np.hypot(*(log[j, :2] - log[i, :2])))
-        steer = math.atan(self.prep.ego_params.wheelbase_m * float(wrap_angle(log[j, 2] - h)) / ds) if ds > 0.05 else 0.0
+        steer = math.atan(self.prep.ego_params.wheelbase_m * _wrap(float(log[j, 2] - h)) / ds) if ds > 0.05 else 0.0
         return self.ego.set_pose(x, y, h, v, steer)
 
     def _place_ego(self) -> None:
@@ -362,38 +367,49 @@ class ScenarioDrivingEnv(gym.Env):
         near_route = abs(self._lat_m) < self.config.on_route_lateral_m  # last projection: one step old
         self.sumo_ego.place(s.x, s.y, s.heading, s.speed_mps, on_route=near_route)
 
-    def _observe(self, frame, state: EgoState | None = None, heading_error: float | None = None) -> np.ndarray:
+    def _observe(self, frame, state: EgoState | None = None, heading_error: float | None = None,
+                 circles: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         prep, cfg = self.prep, self.config
         s = state or self.ego.state
         if heading_error is None:
-            heading_error = float(wrap_angle(s.heading - self._ref_heading))
-        lidar = self.lidar.scan(s.x, s.y, s.heading, frame.corners) / cfg.lidar.range_m
-        side = prep.side.scan(s.x, s.y, s.heading) / cfg.side_detector.range_m
+            heading_error = _wrap(s.heading - self._ref_heading)
+        obs = np.empty(cfg.obs_dim)
+        n_lidar, n_side = cfg.lidar.num_beams, cfg.side_detector.num_beams
+        obs[:n_lidar] = self.lidar.scan(s.x, s.y, s.heading, frame.corners, circles)
+        obs[:n_lidar] *= 1.0 / cfg.lidar.range_m
+        k = n_lidar + n_side
+        obs[n_lidar:k] = prep.side.scan(s.x, s.y, s.heading)
+        obs[n_lidar:k] *= 1.0 / cfg.side_detector.range_m
         p = prep.ego_params
-        ego_state = np.array([
-            0.5 + 0.5 * s.steer_rad / p.max_steer_rad,
-            0.5 + 0.5 * heading_error / math.pi,
-            s.speed_mps / p.max_speed_mps,
-            0.5 + 0.5 * max(-1.0, min(1.0, self._lat_m / cfg.lateral_scale_m)),
-        ])
-        wp = prep.reference.points_at(self._s_m + self._wp_offsets) - (s.x, s.y)
+        obs[k] = 0.5 + 0.5 * s.steer_rad / p.max_steer_rad
+        obs[k + 1] = 0.5 + 0.5 * heading_error / math.pi
+        obs[k + 2] = s.speed_mps / p.max_speed_mps
+        obs[k + 3] = 0.5 + 0.5 * max(-1.0, min(1.0, self._lat_m / cfg.lateral_scale_m))
+        wx, wy = prep.reference.coords_at(self._s_m + self._wp_offsets)
+        wx, wy = wx - s.x, wy - s.y
         c, sn = math.cos(s.heading), math.sin(s.heading)
-        local = np.stack([c * wp[:, 0] + sn * wp[:, 1], -sn * wp[:, 0] + c * wp[:, 1]], axis=1)
-        wp_obs = 0.5 + 0.5 * np.clip(local / self._wp_scale, -1.0, 1.0)
-        obs = np.concatenate([lidar, side, ego_state, wp_obs.ravel()])
-        return np.clip(obs, 0.0, 1.0).astype(np.float32)
+        scale = 0.5 / self._wp_scale
+        obs[k + 4::2] = 0.5 + scale * (c * wx + sn * wy)
+        obs[k + 5::2] = 0.5 + scale * (c * wy - sn * wx)
+        np.clip(obs, 0.0, 1.0, out=obs)
+        return obs.astype(np.float32)
 
 
-def _crashes(ego_box: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Which object boxes overlap the ego box (centre-distance culling, then separating axes)."""
-    if len(corners) == 0:
-        return np.zeros(0, dtype=bool)
-    centre = ego_box.mean(axis=0)
-    r_ego = float(np.hypot(*(ego_box[0] - centre)))
-    centres = corners.mean(axis=1)
-    r = np.hypot(*(corners[:, 0] - centres).T)
-    near = np.hypot(*(centres - centre).T) <= r + r_ego
+def _wrap(angle_rad: float) -> float:
+    """A scalar angle wrapped to [-pi, pi) without a numpy round trip."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _crashes(ego_box: np.ndarray, corners: np.ndarray, circles: tuple[np.ndarray, np.ndarray],
+             ego_radius_m: float) -> np.ndarray:
+    """Which object boxes overlap the ego box (circumcircle culling, then separating axes)."""
     out = np.zeros(len(corners), dtype=bool)
+    if len(corners) == 0:
+        return out
+    centres, radius = circles
+    d = centres - 0.5 * (ego_box[0] + ego_box[2])
+    reach = radius + ego_radius_m
+    near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= reach * reach
     if near.any():
         out[near] = boxes_overlap(ego_box, corners[near])
     return out

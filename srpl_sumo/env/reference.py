@@ -6,6 +6,8 @@ back near itself does not make the ego jump along it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 MIN_POINT_SPACING_M = 0.05
@@ -31,9 +33,11 @@ class ReferencePath:
             step = MIN_POINT_SPACING_M * np.array([np.cos(heading_if_parked), np.sin(heading_if_parked)])
             xy = np.vstack([xy, xy + step])
         self.xy = xy
+        self._x, self._y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
         d = np.diff(xy, axis=0)
         self.seg_len = np.hypot(d[:, 0], d[:, 1])
         self.seg_dir = d / self.seg_len[:, None]
+        self._ux, self._uy = np.ascontiguousarray(self.seg_dir[:, 0]), np.ascontiguousarray(self.seg_dir[:, 1])
         self.seg_heading = np.arctan2(d[:, 1], d[:, 0])
         self.s_m = np.concatenate([[0.0], np.cumsum(self.seg_len)])
         self.length_m = float(self.s_m[-1])
@@ -44,19 +48,22 @@ class ReferencePath:
         lo = np.searchsorted(self.s_m, s_hint_m - back_m, side="right") - 1
         hi = np.searchsorted(self.s_m, s_hint_m + ahead_m, side="right")
         lo, hi = max(lo, 0), min(max(hi, lo + 1), len(self.seg_len))
-        p0 = self.xy[lo:hi]
-        u = self.seg_dir[lo:hi]
-        rel = np.array([x, y]) - p0
-        along = np.clip(np.einsum("ij,ij->i", rel, u), 0.0, self.seg_len[lo:hi])
-        foot = p0 + along[:, None] * u
-        dist2 = ((np.array([x, y]) - foot) ** 2).sum(axis=1)
+        ux, uy = self._ux[lo:hi], self._uy[lo:hi]
+        rx, ry = x - self._x[lo:hi], y - self._y[lo:hi]
+        along = np.minimum(np.maximum(rx * ux + ry * uy, 0.0), self.seg_len[lo:hi])
+        dx, dy = rx - along * ux, ry - along * uy
+        dist2 = dx * dx + dy * dy
         j = int(np.argmin(dist2))
         i = lo + j
-        side = u[j, 0] * rel[j, 1] - u[j, 1] * rel[j, 0]
-        lateral = float(np.copysign(np.sqrt(dist2[j]), side))
+        side = float(ux[j] * ry[j] - uy[j] * rx[j])
+        lateral = math.copysign(math.sqrt(float(dist2[j])), side)
         return float(self.s_m[i] + along[j]), lateral, float(self.seg_heading[i])
 
     def points_at(self, s_m: np.ndarray) -> np.ndarray:
         """Points (K, 2) at arc lengths `s_m` (clipped to the path)."""
-        s = np.clip(s_m, 0.0, self.length_m)
-        return np.stack([np.interp(s, self.s_m, self.xy[:, 0]), np.interp(s, self.s_m, self.xy[:, 1])], axis=1)
+        x, y = self.coords_at(s_m)
+        return np.stack([x, y], axis=1)
+
+    def coords_at(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) arrays at arc lengths `s_m`; beyond the ends the end points (np.interp clamps)."""
+        return np.interp(s_m, self.s_m, self._x), np.interp(s_m, self.s_m, self._y)

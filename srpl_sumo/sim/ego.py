@@ -71,8 +71,8 @@ class BicycleModel:
     def step(self, action: np.ndarray) -> EgoState:
         """Advance one `dt_s` with action [acceleration, steering] in [-1, 1] (clipped)."""
         p, s = self.params, self.state
-        a_norm = float(np.clip(action[0], -1.0, 1.0))
-        steer = float(np.clip(action[1], -1.0, 1.0)) * p.max_steer_rad
+        a_norm = min(max(float(action[0]), -1.0), 1.0)
+        steer = min(max(float(action[1]), -1.0), 1.0) * p.max_steer_rad
         accel = a_norm * (p.max_accel_mps2 if a_norm >= 0 else p.max_brake_mps2)
         lr = 0.5 * p.wheelbase_m
         beta = math.atan(0.5 * math.tan(steer))  # lr / wheelbase = 1/2

@@ -16,15 +16,23 @@ def box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length_m: np.
                 width_m: np.ndarray) -> np.ndarray:
     """Corners (N, 4, 2) of N oriented boxes, counter-clockwise starting front-left."""
     x, y, heading = np.atleast_1d(x), np.atleast_1d(y), np.atleast_1d(heading)
-    half_l = 0.5 * np.broadcast_to(length_m, x.shape)
-    half_w = 0.5 * np.broadcast_to(width_m, x.shape)
     c, s = np.cos(heading), np.sin(heading)
-    local_x = _CORNER_SIGNS[None, :, 0] * half_l[:, None]  # (N, 4)
-    local_y = _CORNER_SIGNS[None, :, 1] * half_w[:, None]
+    half_l, half_w = 0.5 * np.asarray(length_m, dtype=np.float64), 0.5 * np.asarray(width_m, dtype=np.float64)
+    lx, ly = half_l * c, half_l * s  # half-length along the heading
+    wx, wy = -half_w * s, half_w * c  # half-width to the left
     out = np.empty(x.shape + (4, 2))
-    out[..., 0] = x[:, None] + c[:, None] * local_x - s[:, None] * local_y
-    out[..., 1] = y[:, None] + s[:, None] * local_x + c[:, None] * local_y
+    out[:, 0, 0], out[:, 0, 1] = x + lx + wx, y + ly + wy
+    out[:, 1, 0], out[:, 1, 1] = x - lx + wx, y - ly + wy
+    out[:, 2, 0], out[:, 2, 1] = x - lx - wx, y - ly - wy
+    out[:, 3, 0], out[:, 3, 1] = x + lx - wx, y + ly - wy
     return out
+
+
+def box_circles(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (N, 2) and circumradii (N,) of boxes (N, 4, 2): the cheap first test of culling."""
+    centres = 0.5 * (corners[:, 0] + corners[:, 2])
+    d = corners[:, 0] - centres
+    return centres, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
 
 def boxes_overlap(box: np.ndarray, others: np.ndarray) -> np.ndarray:

@@ -1,17 +1,23 @@
 """Range sensors of the observation: a lidar to object boxes and a side detector to road boundaries.
 
 Both cast all beams at once (numpy, no loop over beams or objects) and only against what can be in
-range: objects by a centre-distance test, boundary segments through a coarse grid whose per-cell
-candidate sets are computed once per visited cell and then reused.
+range: objects by a circumcircle-distance test and then each facing box edge against only the beams
+inside its angular span; boundary segments through a coarse grid whose per-cell candidate sets are
+computed once per visited cell and then reused.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import box_edges, ray_distances
+from .geometry import box_circles, ray_distances
+
+_NEXT_CORNER = np.array([1, 2, 3, 0])
+_SPAN_SLACK_BEAMS = 1e-6
+"""Angular spans are widened by this (in beams) so rounding never drops a beam; the exact test decides."""
 
 
 @dataclass(frozen=True)
@@ -40,27 +46,58 @@ class Lidar:
     def __init__(self, config: RangeSensorConfig | None = None) -> None:
         self.config = config or RangeSensorConfig(120, 50.0)
         self._angles = self.config.beam_angles_rad
+        self._cos, self._sin = np.cos(self._angles), np.sin(self._angles)
 
-    def scan(self, x: float, y: float, heading: float, corners: np.ndarray) -> np.ndarray:
+    def scan(self, x: float, y: float, heading: float, corners: np.ndarray,
+             circles: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Distances (num_beams,) in metres to the boxes `corners` (N, 4, 2), counter-clockwise corners.
 
         Only boxes within range and only the edges facing the ego are cast against (a ray always meets
         a front face first). With the ego centre inside a box every beam reads 0 (sensor covered).
+        `circles`: the boxes' (centres, radii) when the caller already has them (`box_circles`).
         """
         corners = np.asarray(corners).reshape(-1, 4, 2)
-        origin = np.array([x, y])
+        range_m = self.config.range_m
         if len(corners) == 0:
-            return np.full(self.config.num_beams, self.config.range_m)
-        centres = 0.5 * (corners[:, 0] + corners[:, 2])
-        radius = np.hypot(*(corners[:, 0] - centres).T)
-        near = np.hypot(centres[:, 0] - x, centres[:, 1] - y) <= self.config.range_m + radius
-        edges = box_edges(corners[near]).reshape(-1, 4, 4)
-        ex = edges[..., 2] - edges[..., 0]
-        ey = edges[..., 3] - edges[..., 1]
-        facing = ey * (x - edges[..., 0]) - ex * (y - edges[..., 1]) > 0.0  # ego on the outer side
-        if (~facing.any(axis=1)).any():
+            return np.full(self.config.num_beams, range_m)
+        centres, radius = circles if circles is not None else box_circles(corners)
+        dx, dy = centres[:, 0] - x, centres[:, 1] - y
+        reach = range_m + radius
+        near = dx * dx + dy * dy <= reach * reach
+        if not near.any():
+            return np.full(self.config.num_beams, range_m)
+        p = corners[near] - (x, y)  # corners relative to the ego (n, 4, 2)
+        e = p[:, _NEXT_CORNER] - p  # edges
+        px, py, ex, ey = p[..., 0], p[..., 1], e[..., 0], e[..., 1]
+        t_num = px * ey - py * ex  # cross(p, e) < 0 exactly when the edge faces the ego
+        facing = t_num < 0.0
+        if not facing.any(axis=1).all():
             return np.zeros(self.config.num_beams)
-        return ray_distances(origin, self._angles + heading, edges[facing], self.config.range_m)
+        px, py, ex, ey, t_num = px[facing], py[facing], ex[facing], ey[facing], t_num[facing]
+        # Only the beams inside each edge's angular span (from its end, the clockwise-most point as seen
+        # from the ego, counter-clockwise to its start) can meet it: a few beams per edge instead of all.
+        beams = self.config.num_beams
+        per_rad = beams / (2.0 * math.pi)
+        a_end = (np.arctan2(py + ey, px + ex) - heading) * per_rad
+        span = (((np.arctan2(py, px) - heading) * per_rad) - a_end) % beams
+        first = np.ceil(a_end - _SPAN_SLACK_BEAMS).astype(np.int64)
+        count = np.floor(a_end + span + _SPAN_SLACK_BEAMS).astype(np.int64) - first + 1
+        total = int(count.sum())
+        if total == 0:
+            return np.full(beams, range_m)
+        edge = np.repeat(np.arange(len(count)), count)
+        beam = (first[edge] + np.arange(total) - np.repeat(np.cumsum(count) - count, count)) % beams
+        c, s = math.cos(heading), math.sin(heading)
+        bx = (self._cos * c - self._sin * s)[beam]  # beam directions
+        by = (self._sin * c + self._cos * s)[beam]
+        ex, ey, px, py = ex[edge], ey[edge], px[edge], py[edge]
+        denom = bx * ey - by * ex  # cross(d, e); a facing edge is hit only where it is < 0
+        u_num = px * by - py * bx  # hit point at u = u_num / denom in [0, 1]
+        hit = (denom < 0.0) & (u_num <= 0.0) & (u_num >= denom)
+        t = np.where(hit, t_num[edge] / np.where(hit, denom, -1.0), range_m)
+        out = np.full(beams, range_m)
+        np.minimum.at(out, beam, t)
+        return out
 
 
 class BoundaryIndex:

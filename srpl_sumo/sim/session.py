@@ -9,8 +9,6 @@ episode and carry on.
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +38,11 @@ class SumoOptions:
     """What SUMO does on its own collisions; the env computes crashes itself, so nothing is removed."""
     time_to_teleport_s: float = -1.0
     """-1: a jammed vehicle waits instead of jumping ahead."""
+    insertion_checks: str = "leaderGap followerGap stop arrivalSpeed speedLimit pedestrian"
+    """SUMO's checks before inserting a vehicle: all but `junction`. Reactive vehicles ignore right of way
+    (the log holds when each crossed), so SUMO refusing a logged vehicle that could not stop for a
+    junction it must yield at only turned it into a replayed one (measured on the 18 real scenarios:
+    51 -> 37 of 272 reactive vehicles fall back to replay; the expert's SR and cost are unchanged)."""
     extra_args: tuple[str, ...] = ()
     """Further `--option value` arguments appended verbatim (argument list, never a shell string)."""
 
@@ -48,6 +51,8 @@ class SumoOptions:
             raise ValueError(f"step_length_s: must be > 0, got {self.step_length_s}")
         if self.collision_action not in ("none", "warn", "teleport", "remove"):
             raise ValueError(f"collision_action: unknown action {self.collision_action!r}")
+        if not self.insertion_checks.strip():
+            raise ValueError("insertion_checks: must name at least one check (or 'none', or 'all')")
 
 
 def sumo_command(net_file: str | os.PathLike, route_files: Sequence[str | os.PathLike], seed: int,
@@ -64,13 +69,13 @@ def sumo_command(net_file: str | os.PathLike, route_files: Sequence[str | os.Pat
         "--collision.check-junctions", "true",
         "--collision.mingap-factor", "0",
         "--time-to-teleport", repr(float(options.time_to_teleport_s)),
+        "--insertion-checks", options.insertion_checks,
         "--no-step-log", "true",
         "--no-warnings", "true",
         "--duration-log.disable", "true",
         "--xml-validation", "never",
         "--xml-validation.net", "never",
         "--xml-validation.routes", "never",
-        "--save-state.rng", "true",
         "--begin", "0",
     ]
     return args + list(options.extra_args)
@@ -85,12 +90,12 @@ def check_input_file(path: str | os.PathLike, what: str) -> None:
 
     Each (file, size, mtime) is parsed once per process (expat, C speed), so resets stay cheap.
     """
-    p = Path(path)
+    p = os.fspath(path)
     try:
-        st = p.stat()
+        st = os.stat(p)
     except OSError as e:
-        raise SimulationError(str(p), what, f"not readable: {e.strerror or e}") from None
-    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+        raise SimulationError(p, what, f"not readable: {e.strerror or e}") from None
+    key = (p, st.st_size, st.st_mtime_ns)  # one stat per reset, no path resolution
     if key in _CHECKED:
         return
     parser = xml.parsers.expat.ParserCreate()
@@ -98,9 +103,9 @@ def check_input_file(path: str | os.PathLike, what: str) -> None:
         with open(p, "rb") as f:
             parser.ParseFile(f)
     except xml.parsers.expat.ExpatError as e:
-        raise SimulationError(str(p), what, f"malformed XML: {e}") from None
+        raise SimulationError(p, what, f"malformed XML: {e}") from None
     except OSError as e:
-        raise SimulationError(str(p), what, f"not readable: {e.strerror or e}") from None
+        raise SimulationError(p, what, f"not readable: {e.strerror or e}") from None
     _CHECKED.add(key)
 
 
@@ -111,10 +116,7 @@ class SumoSession:
         self.options = options or SumoOptions()
         self.scenario = ""
         self.loads = 0
-        self.rewinds = 0
         self.sumo = libsumo
-        self._loaded_key: tuple | None = None
-        self._state_dir: str | None = None
 
     @property
     def started(self) -> bool:
@@ -124,13 +126,10 @@ class SumoSession:
              scenario: str = "") -> None:
         """Load a scenario (starting SUMO on first use); `seed` makes the run reproducible.
 
-        Always a full `libsumo.load`: restoring a saved state (`simulation.loadState`) did not give
-        back the same run after TraCI-added vehicles (measured), so every episode starts from the files.
+        Always a full `libsumo.load` from the files, so an episode never depends on the one before.
         """
         global _ACTIVE
         self.scenario = scenario or Path(net_file).stem
-        key = (os.fspath(net_file), tuple(os.fspath(p) for p in route_files), int(seed))
-        self._loaded_key = None
         check_input_file(net_file, "net_file")
         for route_file in route_files:
             check_input_file(route_file, "route_file")
@@ -138,21 +137,12 @@ class SumoSession:
         try:
             if _ACTIVE is None:
                 libsumo.start(["sumo"] + args)
-            else:
-                if _ACTIVE is not self:  # another handle in this process: take over its SUMO
-                    _ACTIVE._loaded_key = None
+            else:  # also when another handle of this process started it: take its SUMO over
                 libsumo.load(args)
             _ACTIVE = self
         except (TraCIException, libsumo.FatalTraCIError) as e:
             raise SimulationError(self.scenario, "load", e) from None
-        self._loaded_key = key
         self.loads += 1
-
-    @property
-    def _state_file(self) -> str:
-        if self._state_dir is None:
-            self._state_dir = tempfile.mkdtemp(prefix="srpl_sumo_state_")
-        return os.path.join(self._state_dir, "start.xml")
 
     def step(self) -> None:
         """One simulation step; a SUMO failure becomes a `SimulationError`."""
@@ -174,10 +164,6 @@ class SumoSession:
             except (TraCIException, libsumo.FatalTraCIError):
                 pass
             _ACTIVE = None
-        self._loaded_key = None
-        if self._state_dir is not None:
-            shutil.rmtree(self._state_dir, ignore_errors=True)
-            self._state_dir = None
 
     def __enter__(self) -> "SumoSession":
         return self

@@ -200,12 +200,13 @@ class BackgroundTraffic:
             r = self._last_rows
             along = ((o.front_x[r, next_step] - self._last_front[:, 0]) * np.cos(self._last_heading)
                      + (o.front_y[r, next_step] - self._last_front[:, 1]) * np.sin(self._last_heading))
-            correction = np.clip(POSITION_GAIN_PER_S * along, -MAX_CORRECTION_MPS, MAX_CORRECTION_MPS)
+            correction = np.minimum(np.maximum(POSITION_GAIN_PER_S * along, -MAX_CORRECTION_MPS), MAX_CORRECTION_MPS)
             guide[r] = np.where(o.valid[r, next_step], np.maximum(guide[r] + correction, 0.0), guide[r])
         lost = []
+        speeds = guide.tolist()  # Python floats: no numpy scalar per call
         for vid, row in self._active.items():
             try:
-                vehicle.setSpeed(vid, guide[row])
+                vehicle.setSpeed(vid, speeds[row])
             except TraCIException:  # arrived at its route's end, or refused at insertion
                 lost.append(vid)
         for vid in lost:
@@ -277,14 +278,18 @@ class BackgroundTraffic:
         replay = self.objects.frame(step, self.replay_rows)
         if not self._subscribed:
             return replay
-        results = self.sumo.vehicle.getAllSubscriptionResults()
-        present = [(vid, r) for vid, r in results.items() if vid in self._subscribed and _VAR_POSITION in r]
-        if not present:
+        rows_list, values_list = [], []
+        subscribed, active = self._subscribed, self._active
+        for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items():  # one read for all vehicles
+            pos = r.get(_VAR_POSITION)
+            if pos is None or vid not in subscribed or pos[0] < -1e9:  # -1e9: off the network
+                continue
+            rows_list.append(active[vid])
+            values_list.append((pos[0], pos[1], r[_VAR_ANGLE], r[_VAR_SPEED]))
+        if not rows_list:
             return replay
-        rows = np.fromiter((self._active[vid] for vid, _ in present), dtype=np.int64, count=len(present))
-        values = np.array([(*r[_VAR_POSITION], r[_VAR_ANGLE], r[_VAR_SPEED]) for _, r in present])
-        on_net = values[:, 0] > -1e9
-        rows, values = rows[on_net], values[on_net]
+        rows = np.array(rows_list, dtype=np.int64)
+        values = np.array(values_list)
         heading = np.radians(90.0 - values[:, 2])
         self._last_rows, self._last_front, self._last_heading = rows, values[:, :2], heading
         length = self.objects.mean_length_m[rows]

@@ -51,7 +51,7 @@ def test_same_seed_same_actions_identical(synthetic_scenarios, cache):
     env = ScenarioDrivingEnv(scenario_objects=synthetic_scenarios, traffic="reactive", cache_root=cache)
     actions = np.random.default_rng(0).uniform(-1, 1, size=(60, 2))
     a = _rollout(env, 11, actions)
-    b = _rollout(env, 11, actions)  # the second reset of the same scenario rewinds SUMO's saved state
+    b = _rollout(env, 11, actions)  # the same scenario again in the same SUMO: a full reload
     env.close()
     c = _rollout(ScenarioDrivingEnv(scenario_objects=synthetic_scenarios, traffic="reactive", cache_root=cache),
                  11, actions)  # a fresh env: a full load
@@ -120,3 +120,24 @@ def test_config_validation():
     with pytest.raises(ValueError, match="no such file"):
         ScenarioDrivingEnv(scenarios="/nonexistent/folder")
     assert dataclasses.replace(DrivingConfig(), terminate_on_crash=True).terminate_on_crash
+
+
+def test_repeated_resets_do_not_grow_memory(synthetic_scenarios, cache):
+    """Each reset is a full libsumo.load; after warm-up, many more must not keep growing the process."""
+    import psutil
+
+    env = ScenarioDrivingEnv(scenario_objects=synthetic_scenarios, traffic="reactive", cache_root=cache,
+                             sampling="sequential")
+    me = psutil.Process()
+    for _ in range(20):  # warm-up: both scenarios prepared, allocator pools filled
+        env.reset()
+        env.step(np.zeros(2))
+    warm_mb = me.memory_info().rss / 2**20
+    for _ in range(100):
+        env.reset()
+        env.step(np.zeros(2))
+    grown_mb = me.memory_info().rss / 2**20 - warm_mb
+    loads = env.session.loads
+    env.close()
+    assert loads >= 120  # every reset really reloaded SUMO
+    assert grown_mb < 15.0, f"RSS grew {grown_mb:.1f} MB over 100 resets"

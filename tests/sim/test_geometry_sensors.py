@@ -66,3 +66,24 @@ def test_side_detector_grid_culling_matches_brute_force():
         np.testing.assert_allclose(got, want)
     index = BoundaryIndex(segs, 50.0, 10.0)
     assert len(index.near(0.0, 0.0)) < len(segs) / 2  # culling actually culls
+
+
+def test_lidar_angular_culling_matches_brute_force_ray_casting():
+    """Per-edge beam spans must never drop a beam: compare with casting every beam at every box edge."""
+    from srpl_sumo.sim.geometry import box_edges
+
+    rng = np.random.default_rng(1)
+    lidar = Lidar(RangeSensorConfig(120, 50.0))
+    checked = 0
+    for _ in range(200):
+        n = int(rng.integers(1, 40))
+        boxes = box_corners(rng.uniform(-60, 60, n), rng.uniform(-60, 60, n), rng.uniform(-np.pi, np.pi, n),
+                            rng.uniform(0.5, 12.0, n), rng.uniform(0.5, 3.0, n))
+        x, y, h = rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-4 * np.pi, 4 * np.pi)
+        if boxes_overlap(box_corners(x, y, 0.0, 1e-3, 1e-3)[0], boxes).any():
+            continue  # ego centre inside a box: the sensor is covered (tested above)
+        got = lidar.scan(x, y, h, boxes)
+        want = ray_distances(np.array([x, y]), lidar.config.beam_angles_rad + h, box_edges(boxes), 50.0)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        checked += int((want < 50.0).sum())
+    assert checked > 1000  # many beams really hit something
