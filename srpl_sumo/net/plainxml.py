@@ -130,33 +130,34 @@ def restore_lane_shapes(net_file: Path, plan: NetworkPlan) -> int:
     text = Path(net_file).read_text(encoding="utf-8")
     restored = 0
 
-    def fix(m: re.Match) -> str:
-        nonlocal restored
-        xy = shapes.get(m.group(1))
-        if xy is None:
-            return m.group(0)
-        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-        attrs = re.sub(r' length="[^"]*"', f' length="{max(length, 0.1):.2f}"', m.group(2))
-        attrs = re.sub(r' shape="[^"]*"', f' shape="{shape_attr(xy)}"', attrs)
-        restored += 1
-        return f'<lane id="{m.group(1)}"{attrs}{m.group(3)}>'
+    def restorer(source: dict[str, np.ndarray]):
+        def fix(m: re.Match) -> str:
+            nonlocal restored
+            xy = source.get(m.group(1))
+            if xy is None:
+                return m.group(0)
+            restored += 1
+            return f'<lane id="{m.group(1)}"{_with_shape(m.group(2), xy)}{m.group(3)}>'
+        return fix
 
-    text = _LANE_TAG.sub(fix, text)
-    internal = _internal_shapes(text)
-
-    def fix_internal(m: re.Match) -> str:
-        nonlocal restored
-        xy = internal.get(m.group(1))
-        if xy is None:
-            return m.group(0)
-        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-        attrs = re.sub(r' length="[^"]*"', f' length="{max(length, 0.1):.2f}"', m.group(2))
-        attrs = re.sub(r' shape="[^"]*"', f' shape="{shape_attr(xy)}"', attrs)
-        restored += 1
-        return f'<lane id="{m.group(1)}"{attrs}{m.group(3)}>'
-
-    atomic_write_text(net_file, _INTERNAL_LANE_TAG.sub(fix_internal, text))
+    text = _LANE_TAG.sub(restorer(shapes), text)
+    text = _INTERNAL_LANE_TAG.sub(restorer(_internal_shapes(text)), text)
+    atomic_write_text(net_file, text)
     return restored
+
+
+SHAPE_TOLERANCE_M = 0.05
+"""Lane shapes written into the network are simplified to this tolerance: SUMO computes junction
+foes from the internal lanes' shapes at every load, and its load time grows with their point count
+(63 -> 36 ms on the largest WOMD net); the length attribute keeps the unsimplified source length."""
+
+
+def _with_shape(attrs: str, xy: np.ndarray) -> str:
+    length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+    if len(xy) > 2:
+        xy = np.asarray(shapely.LineString(xy).simplify(SHAPE_TOLERANCE_M, preserve_topology=False).coords)
+    attrs = re.sub(r' length="[^"]*"', f' length="{max(length, 0.1):.2f}"', attrs)
+    return re.sub(r' shape="[^"]*"', f' shape="{shape_attr(xy)}"', attrs)
 
 
 _INTERNAL_LANE_TAG = re.compile(r'<lane id="(:[^"]+)"([^>]*?)(/?)>')

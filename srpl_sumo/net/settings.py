@@ -7,7 +7,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-CONVERTER_VERSION = "2"
+CONVERTER_VERSION = "3"
 """Bumped whenever the conversion changes its output for the same scenario and settings."""
 
 
