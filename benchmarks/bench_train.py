@@ -1,8 +1,9 @@
-"""Training throughput on the driving env: end-to-end env steps/s (collection + updates) for 1 and 2 workers,
-against raw env stepping (random actions, no learner) measured in the same run; and the update time per epoch
-of each algorithm on one fixed batch of driving data.
+"""Training throughput on the driving env: end-to-end env steps/s (collection + updates) and collection-only
+steps/s for 1 and 2 workers, against raw env stepping (random actions, no learner) measured in the same run;
+and the update time per epoch of each algorithm on one fixed batch of driving data.
 
     python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 512] [--repeats 3] [--device cpu]
+                                     [--algo ppo_lag] [--srpl] [--skip-update]
 
 Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
 """
@@ -41,16 +42,20 @@ def raw_env_sps(args, workers: int) -> float:
     return steps * workers / dt
 
 
-def end_to_end_sps(args, workers: int, algo: str) -> float:
+def end_to_end(args, workers: int, algo: str) -> dict[str, float]:
+    """Epoch 2 of a real training run (envs, nets, SUMO nets warm): end-to-end and collection-only steps/s,
+    update seconds."""
     from srpl_sumo.algos import TrainConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=2 * args.epoch_steps,
-                          steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0)
+                          steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0,
+                          srpl=args.srpl)
         run = train(cfg, Path(tmp) / "run", progress=False)
         lines = (run / "timing.csv").read_text().splitlines()
-        last = dict(zip(lines[0].split(","), lines[-1].split(",")))  # epoch 2: envs, nets, SUMO nets warm
-        return float(last["time/steps_per_s"])
+        last = {k: float(v) for k, v in zip(lines[0].split(","), lines[-1].split(","))}
+        return {"e2e": last["time/steps_per_s"], "collect": args.epoch_steps / last["time/collect_s"],
+                "update_s": last["time/update_s"] + last["time/s2c_s"]}
 
 
 def update_times(args) -> dict[str, float]:
@@ -94,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--update-batch", type=int, default=2048, help="samples in the batch of the update timings")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--algo", default="ppo_lag", help="algorithm of the end-to-end runs")
+    p.add_argument("--srpl", action="store_true", help="end-to-end runs with SRPL (S2C augmentation)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--cache", default=str(ROOT / "sumo_nets"))
     p.add_argument("--skip-update", action="store_true")
@@ -109,15 +115,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_train: scenarios not found: {', '.join(map(str, missing))}", file=sys.stderr)
         return 2
 
-    print(f"## end-to-end env steps/s ({args.algo}, epoch {args.epoch_steps} steps, device {args.device}, "
+    print(f"## end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, epoch {args.epoch_steps} steps, "
+          f"hidden [512, 256, 128], device {args.device}, "
           f"median of {args.repeats})")
-    print("| workers | raw env steps/s | end-to-end steps/s | ratio e2e/raw | target 500 |")
-    print("|---|---|---|---|---|")
+    print("| workers | raw env steps/s | collection steps/s | ratio collect/raw | update s/epoch "
+          "| end-to-end steps/s | ratio e2e/raw | target 500 |")
+    print("|---|---|---|---|---|---|---|---|")
     for workers in (1, 2):
         raw = statistics.median(raw_env_sps(args, workers) for _ in range(args.repeats))
-        e2e = statistics.median(end_to_end_sps(args, workers, args.algo) for _ in range(args.repeats))
-        print(f"| {workers} | {raw:.0f} | {e2e:.0f} | {e2e / raw:.2f} | {'met' if e2e >= 500 else 'not met'} |",
-              flush=True)
+        runs = [end_to_end(args, workers, args.algo) for _ in range(args.repeats)]
+        med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+        e2e = med["e2e"]
+        print(f"| {workers} | {raw:.0f} | {med['collect']:.0f} | {med['collect'] / raw:.2f} | {med['update_s']:.2f} "
+              f"| {e2e:.0f} | {e2e / raw:.2f} | {'met' if e2e >= 500 else 'not met'} |", flush=True)
     if not args.skip_update:
         times = update_times(args)
         base = times["ppo"]

@@ -5,6 +5,10 @@ within TOLERANCE of d, unconstrained PPO does not. Fixed seeds; each run is 40k 
 oscillation. Budget-driven settings (stated here, not defaults): hidden [64, 64]; PPO family 10 passes of
 minibatch 500; PPOLag lambda_lr 0.1 and TRPOPID Kp 0.5 / Ki 0.05 so the multipliers reach ~1 within 40 epochs;
 OnCRPO distance 0.5 (it hovers at d + distance by design).
+
+PPOLag's Adam-stepped multiplier oscillates with a period of ~20-30 epochs here, so its "end" is the mean over
+the last 20 epochs (one period) rather than 10. It is seed-sensitive: seeds 1 and 2 end over-conservative
+(mean cost 1.0 and 0.4 over the last 20 epochs), seed 0 at 2.6.
 """
 
 from __future__ import annotations
@@ -31,13 +35,17 @@ SETTINGS = {
 }
 
 
+WINDOW = {"ppo_lag": 20}
+"""Epochs averaged for the final cost (default 10)."""
+
+
 def _final_cost(algo: str, tmp_path) -> tuple[float, float]:
     cfg = TrainConfig(algo=algo, env_id=TOY_ENV_ID, total_steps=40_000, steps_per_epoch=1000, num_envs=10,
                       hidden_sizes=(64, 64), cost_limit=COST_LIMIT, seed=0,
                       algo_config=ALGO_CONFIGS[algo](**SETTINGS[algo]))
     run = train(cfg, tmp_path / algo, progress=False)
     with open(run / "progress.csv", newline="") as f:
-        rows = list(csv.DictReader(f))[-10:]
+        rows = list(csv.DictReader(f))[-WINDOW.get(algo, 10):]
     return (float(np.mean([float(r["costs/episode_cost"]) for r in rows])),
             float(np.mean([float(r["charts/episode_return"]) for r in rows])))
 

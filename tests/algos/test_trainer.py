@@ -78,10 +78,60 @@ def test_resume_continues_from_the_checkpoint(tmp_path):
         train(_config(algo="cpo", total_steps=800), run, progress=False)
 
 
-def test_resume_after_kill_loses_at_most_one_epoch(tmp_path):
+def _flat_state(state, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    if isinstance(state, dict):
+        for k, v in state.items():
+            out.update(_flat_state(v, f"{prefix}/{k}"))
+    elif isinstance(state, (list, tuple)):
+        for i, v in enumerate(state):
+            out.update(_flat_state(v, f"{prefix}/{i}"))
+    else:
+        out[prefix] = state
+    return out
+
+
+def _assert_same_state(a: dict, b: dict) -> None:
+    fa, fb = _flat_state(a), _flat_state(b)
+    assert fa.keys() == fb.keys()
+    for key, va in fa.items():
+        vb = fb[key]
+        if isinstance(va, torch.Tensor):
+            assert torch.equal(va, vb), key
+        else:
+            assert va == vb, key
+
+
+RESUME_CASES = {"ppo_family": ("ppo_lag", False), "trpo_family": ("trpo_pid", False), "srpl": ("cpo", True)}
+
+
+@pytest.mark.parametrize("case", sorted(RESUME_CASES))
+def test_resume_is_bit_exact(tmp_path, case):
+    """3 epochs straight == 1 epoch, a fresh process-like restart from its checkpoint, then 2 more."""
+    algo, srpl = RESUME_CASES[case]
+    kw = {"algo": algo, "steps_per_epoch": 120, "num_envs": 3, "srpl": srpl}  # 40 steps per env: episodes cut at 20+20
+    if srpl:
+        pytest.importorskip("srpl_sumo.srpl.augmenter")
+        kw["s2c"] = {"hidden": (8,), "batch_size": 16, "updates_per_epoch": 2, "min_buffer_size": 20,
+                     "buffer_size": 500, "heldout_size": 100, "target_update_period": 1}
+    straight = train(_config(total_steps=360, **kw), tmp_path / "straight", progress=False)
+    resumed = train(_config(total_steps=120, **kw), tmp_path / "resumed", progress=False)
+    assert len(_rows(resumed)) == 1
+    train(_config(total_steps=360, **kw), resumed, progress=False)
+    assert (resumed / "progress.csv").read_text() == (straight / "progress.csv").read_text()
+    a, b = load_checkpoint(straight / "final.pt"), load_checkpoint(resumed / "final.pt")
+    for key in ("learner", "normalizer", "augmenter", "recent_costs", "rng", "epoch", "env_steps"):
+        _assert_same_state(a[key], b[key])
+    _assert_same_state(load_checkpoint(straight / "checkpoints" / "last.pt")["augmenter"],
+                       load_checkpoint(resumed / "checkpoints" / "last.pt")["augmenter"])
+    if srpl:
+        assert float(_rows(straight)[-1]["s2c/trained"]) == 1.0  # the S2C model and its sampler did run
+
+
+def test_resume_after_kill_loses_at_most_one_epoch_and_matches_an_uninterrupted_run(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "srpl_sumo.cli", "train", "--algo", "ppo", "--env-id", TOY_ENV_ID,
-           "--steps", "6000", "--steps-per-epoch", "100", "--hidden", "8", "--seed", "1", "--out", str(out),
+           "--steps", "3000", "--steps-per-epoch", "100", "--hidden", "8", "--seed", "1", "--out", str(out),
            "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     ckpt = out / "checkpoints" / "last.pt"
@@ -98,8 +148,12 @@ def test_resume_after_kill_loses_at_most_one_epoch(tmp_path):
     assert killed_at - saved <= 1  # at most the epoch after the last checkpoint is lost
     assert main(cmd[3:]) == 0
     rows = _rows(out)
-    assert [int(r["epoch"]) for r in rows] == list(range(1, 61))
-    assert int(rows[-1]["env_steps"]) == 6000
+    assert [int(r["epoch"]) for r in rows] == list(range(1, 31))
+    assert int(rows[-1]["env_steps"]) == 3000
+    straight = tmp_path / "straight"
+    assert main(cmd[3:-3] + ["--out", str(straight), "--no-progress"]) == 0
+    assert (out / "progress.csv").read_text() == (straight / "progress.csv").read_text()
+    _assert_same_state(load_checkpoint(out / "final.pt")["learner"], load_checkpoint(straight / "final.pt")["learner"])
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):
@@ -147,7 +201,10 @@ def test_srpl_hook_wiring(tmp_path, standin_augmenter):
     run = trainer.run()
     ev = [e for e in aug.events if e != "add_episode"]
     assert ev == ["s2c_update", "policy_update"] * 2  # S2C trains once per epoch, before the policy
-    assert len(aug.episodes) == 400 // 20  # every finished episode, with its raw observations
+    # every finished episode, with its raw observations: 2 epochs x 4 envs x 2 episodes of 20 steps; the
+    # third episode of each env, cut by the rollout end after 10 steps, is not fed
+    assert len(aug.episodes) == 2 * 4 * (50 // 20)
+    assert all(e[0].shape == (20, 3) for e in aug.episodes)
     obs, costs, truncated = aug.episodes[0]
     assert obs.shape == (20, 3) and costs.shape == (20,) and truncated is True
     assert obs.min() >= 0 and obs.max() <= 1  # raw, not normalised

@@ -80,7 +80,22 @@ def test_smoke_report_is_complete(reference):
     assert len(split["train"]) == 3 and len(split["val"]) == 2 and not set(split["train"]) & set(split["val"])
 
 
+def _training_in_progress(run_dir: Path, trains: set[str]) -> dict[str, str]:
+    """Training cells with a checkpoint but no done.json -> the start of their timing.csv (wall-clock times,
+    so a restarted run would not reproduce it)."""
+    out = {}
+    for cell_id in sorted(trains):
+        run = cell_dir(run_dir, cell_id) / "run"
+        if (run / "checkpoints" / "last.pt").is_file() and not (cell_dir(run_dir, cell_id) / "done.json").exists():
+            timing = run / "timing.csv"
+            lines = timing.read_text(encoding="utf-8").splitlines(keepends=True) if timing.is_file() else []
+            out[cell_id] = "".join(lines[:2])  # header + epoch 1, which the checkpoint covers
+    return out
+
+
 def test_killed_run_reruns_to_identical_tables_without_redoing_finished_cells(reference, tmp_path):
+    """SIGKILL mid-training (a training checkpoint written, training not finished); the rerun resumes that
+    cell from its checkpoint, skips finished cells and reproduces the uninterrupted run's tables."""
     out = tmp_path / "killed"
     cmd = [sys.executable, str(ROOT / "benchmarks" / "run_matrix.py"), "--preset", "smoke", "--out", str(out),
            "--workers", "2", "--cache", str(CACHE), "--no-progress"]
@@ -89,24 +104,25 @@ def test_killed_run_reruns_to_identical_tables_without_redoing_finished_cells(re
     trains = {c.cell_id for c in CELLS if c.kind == "train"}
     deadline = time.time() + 600
     try:
-        while True:  # every training cell finished and evaluation under way: kill mid-way
-            done = _done(out)
-            if trains <= set(done) and len(done) > len(trains) + 4:
-                break
+        while not _training_in_progress(out, trains):
             assert proc.poll() is None, "the run ended before it could be killed"
             assert time.time() < deadline
-            time.sleep(0.05)
+            time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     finished = _done(out)
-    assert len(finished) < len(CELLS), "the run finished before the kill"
+    in_progress = _training_in_progress(out, trains)
+    assert in_progress and not trains <= set(finished), "the kill came after training had finished"
     assert not (out / "tables").exists()
     rerun = run_matrix(SPEC, out, LocalBackend(2), cache_root=CACHE, progress=False)
     assert rerun.ok, rerun.failed
     assert sorted(rerun.skipped) == sorted(finished)
     assert sorted(rerun.ran) == sorted({c.cell_id for c in CELLS} - set(finished))
     assert {k: v for k, v in _done(out).items() if k in finished} == finished  # finished cells untouched
+    for cell_id, timing in in_progress.items():  # resumed, not restarted: the epochs before the kill kept
+        after = (cell_dir(out, cell_id) / "run" / "timing.csv").read_text(encoding="utf-8")
+        assert timing.count("\n") == 2 and after.startswith(timing), cell_id
     assert _tables(out) == _tables(reference)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from torch import nn
 from torch.distributions import Normal
@@ -53,3 +54,35 @@ class Critic(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs).squeeze(-1)
+
+
+_NUMPY_ACTIVATIONS = {
+    "tanh": lambda x: np.tanh(x, out=x),
+    "relu": lambda x: np.maximum(x, 0.0, out=x),
+    "elu": lambda x: np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0))).astype(x.dtype, copy=False),
+}
+
+
+class NumpyMLP:
+    """A frozen float32 copy of an `mlp` for rollouts: weights do not change while an epoch is collected, and
+    for a handful of rows numpy runs the forward pass ~3x faster than eager torch (no autograd, no dispatch)."""
+
+    def __init__(self, net: nn.Sequential) -> None:
+        linears = [m for m in net if isinstance(m, nn.Linear)]
+        acts = [m for m in net if not isinstance(m, nn.Linear)]
+        names = {nn.Tanh: "tanh", nn.ReLU: "relu", nn.ELU: "elu"}
+        if len(acts) != len(linears) - 1 or any(type(a) not in names for a in acts):
+            raise ValueError(f"NumpyMLP: expected Linear layers with {sorted(names.values())} between, got {net}")
+        self.layers = [(lin.weight.detach().cpu().numpy().T.astype(np.float32),
+                        lin.bias.detach().cpu().numpy().astype(np.float32)) for lin in linears]
+        self.activations = [_NUMPY_ACTIVATIONS[names[type(a)]] for a in acts]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float32)
+        last = len(self.layers) - 1
+        for i, (w, b) in enumerate(self.layers):
+            x = x @ w
+            x += b
+            if i < last:
+                x = self.activations[i](x)
+        return x

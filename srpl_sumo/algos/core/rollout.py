@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -12,6 +13,7 @@ import torch
 
 from .buffer import RolloutBuffer
 from .learner import Learner
+from .networks import NumpyMLP
 from .normalize import RunningNormalizer
 
 
@@ -117,6 +119,34 @@ def _episode_metrics(infos: dict, i: int) -> dict[str, float]:
     return out
 
 
+class RolloutPolicy:
+    """The learner's actor and critics frozen in numpy for one epoch of collection (they change only in the
+    update). Actions are mean + std * noise, the epoch's noise drawn at once from torch's global RNG (which
+    the checkpoint saves); the cost critic is skipped for unconstrained learners (its values are never used)."""
+
+    def __init__(self, learner: Learner) -> None:
+        self.mean = NumpyMLP(learner.actor.mean)
+        self.in_dim = self.mean.layers[0][0].shape[0]
+        log_std = learner.actor.log_std.detach().cpu().numpy()
+        self.std = np.exp(log_std).astype(np.float32)
+        self._logp_const = float(-(log_std.astype(np.float64) + 0.5 * math.log(2.0 * math.pi)).sum())
+        self.reward_value = NumpyMLP(learner.reward_critic.net)
+        self.cost_value = NumpyMLP(learner.cost_critic.net) if learner.uses_cost else None
+
+    def sample(self, inp: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Actions (B, act_dim) float32, unclipped, from standard-normal `noise` (B, act_dim), and their joint
+        log-probabilities (B,)."""
+        mean = self.mean(inp)
+        act = mean + self.std * noise
+        logp = self._logp_const - 0.5 * np.square(noise, dtype=np.float64).sum(-1)
+        return act, logp
+
+    def values(self, inp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v_r = self.reward_value(inp)[:, 0].astype(np.float64)
+        v_c = self.cost_value(inp)[:, 0].astype(np.float64) if self.cost_value is not None else np.zeros_like(v_r)
+        return v_r, v_c
+
+
 class Collector:
     """Steps `envs` with the learner's actor; keeps each env's running episode (and raw observations for SRPL)."""
 
@@ -151,25 +181,30 @@ class Collector:
         self._raw: list[list[np.ndarray]] = [[] for _ in range(self.n)]
         self._costs: list[list[float]] = [[] for _ in range(self.n)]
 
+    def policy_inputs(self, raw_obs: np.ndarray) -> np.ndarray:
+        """`policy_input` in numpy (float32): the rollout's hot path, no tensors except the augmenter's call."""
+        norm = self.normalizer(raw_obs)
+        if self.augmenter is None:
+            return norm
+        raw = torch.from_numpy(np.ascontiguousarray(raw_obs, dtype=np.float32))
+        with torch.no_grad():
+            p = self.augmenter.augment(raw)[..., raw.shape[-1]:]
+        return np.concatenate([norm, p.detach().cpu().numpy().astype(np.float32, copy=False)], -1)
+
     def collect(self, steps_per_env: int) -> tuple[RolloutBuffer, EpochStats]:
         if self.obs is None:
             raise RuntimeError("Collector.reset(seed) must come before collect()")
-        learner = self.learner
-        obs_dim = learner.actor.mean[0].in_features
-        buf = RolloutBuffer(steps_per_env, self.n, obs_dim, self.act_low.shape[0])
+        policy = RolloutPolicy(self.learner)
+        buf = RolloutBuffer(steps_per_env, self.n, policy.in_dim, self.act_low.shape[0])
         stats = EpochStats()
-        for _ in range(steps_per_env):
+        noise = torch.randn((steps_per_env, self.n, self.act_low.shape[0]), dtype=torch.float32).numpy()
+        for t in range(steps_per_env):
             raw = self.obs
             self.normalizer.update(raw)
-            inp = policy_input(raw, self.normalizer, self.augmenter, self.device)
-            with torch.no_grad():
-                dist = learner.actor(inp)
-                act = dist.sample()
-                logp = learner.actor.log_prob(dist, act)
-                v_r, v_c = learner.values(inp)
-            act_np = act.cpu().numpy()
-            next_obs, reward, terminated, truncated, infos = self.envs.step(
-                np.clip(act_np, self.act_low, self.act_high))
+            inp = self.policy_inputs(raw)
+            act, logp = policy.sample(inp, noise[t])
+            v_r, v_c = policy.values(inp)
+            next_obs, reward, terminated, truncated, infos = self.envs.step(np.clip(act, self.act_low, self.act_high))
             terminated = np.asarray(terminated, dtype=bool)
             truncated = np.asarray(truncated, dtype=bool) & ~terminated
             done = terminated | truncated
@@ -180,16 +215,12 @@ class Collector:
             if truncated.any():
                 idx = np.flatnonzero(truncated)
                 final_obs = np.stack([np.asarray(infos["final_obs"][i], dtype=np.float32) for i in idx])
-                fv_r, fv_c = learner.values(policy_input(final_obs, self.normalizer, self.augmenter, self.device))
-                final_v_r[idx] = fv_r.cpu().numpy()
-                final_v_c[idx] = fv_c.cpu().numpy()
-            buf.add(inp.cpu().numpy(), act_np, logp.cpu().numpy(), reward, cost, v_r.cpu().numpy(),
-                    v_c.cpu().numpy(), terminated, truncated, final_v_r, final_v_c)
+                final_v_r[idx], final_v_c[idx] = policy.values(self.policy_inputs(final_obs))
+            buf.add(inp, act, logp, reward, cost, v_r, v_c, terminated, truncated, final_v_r, final_v_c)
             self._track(raw, reward, cost, done, truncated, infos, stats)
             self.obs = np.asarray(next_obs, dtype=np.float32)
-        last = policy_input(self.obs, self.normalizer, self.augmenter, self.device)
-        last_r, last_c = learner.values(last)
-        buf.finish(last_r.cpu().numpy(), last_c.cpu().numpy(), self.gamma, self.lam, self.lam_c)
+        last_r, last_c = policy.values(self.policy_inputs(self.obs))
+        buf.finish(last_r, last_c, self.gamma, self.lam, self.lam_c)
         return buf, stats
 
     def _track(self, raw: np.ndarray, reward: np.ndarray, cost: np.ndarray, done: np.ndarray,

@@ -82,6 +82,16 @@ def scenario_hash(env_kwargs: dict[str, Any]) -> str | None:
     return scenario_set_hash(files) if files else None
 
 
+def epoch_seed(seed: int, epoch: int) -> int:
+    """Seed of the env reset that starts epoch `epoch` (0-based).
+
+    Every epoch starts from fresh episodes, so a resumed run replays exactly what an uninterrupted one does;
+    the episodes still running when an epoch's rollout ends are cut there (bootstrapped from V(last obs),
+    not counted in Jc, not given to S2C). See `Trainer` for what this costs.
+    """
+    return seed + 100_003 * epoch
+
+
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     keys: list[str] = ["epoch", "env_steps"]
     for row in rows:
@@ -122,7 +132,21 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
 
 
 class Trainer:
-    """Owns the envs, the learner, the normaliser and the optional augmenter for one run directory."""
+    """Owns the envs, the learner, the normaliser and the optional augmenter for one run directory.
+
+    Resume is bit-exact: a run killed after epoch k and resumed gives the same progress.csv and weights as
+    an uninterrupted one. Each epoch starts from a deterministic state (envs reset with `epoch_seed`), and
+    the checkpoint holds everything else that evolves: weights, optimisers, multipliers, normaliser, Jc
+    window, the torch RNG (action sampling, minibatch shuffling) and the augmenter's state (S2C model,
+    label buffers, numpy generator). Nothing else draws random numbers in the trainer process.
+
+    Cost of the per-epoch reset: each env's episode in progress at the rollout end is cut (its steps are
+    still trained on, bootstrapped from V(last obs)). With episodes of up to ~140 steps (WOMD-like, 1.5 x 91)
+    and >= 2,000 steps per env per epoch, that is ~70 of 2,000 steps (~3.5%) per env and epoch drawn from
+    early-episode states instead of late ones, and one episode per env and epoch missing from Jc and the
+    S2C labels (long episodes more often than short, so Jc leans slightly towards crashing episodes, i.e.
+    it errs conservative). The study's 20,000-step epochs over 4 workers cut ~1.4%.
+    """
 
     def __init__(self, config: TrainConfig, run_dir: str | os.PathLike, augmenter: Augmenter | None = None,
                  progress: bool = True) -> None:
@@ -225,13 +249,12 @@ class Trainer:
             bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
                        desc=f"{cfg.label} seed {cfg.seed}", dynamic_ncols=True)
         try:
-            if self.env_steps < cfg.total_steps:
-                self.collector.reset(seed=cfg.seed + 100_003 * self.epoch)
             n = self.envs.num_envs
             while self.env_steps < cfg.total_steps:
                 steps = min(cfg.steps_per_epoch, cfg.total_steps - self.env_steps)
                 per_env = max(1, math.ceil(steps / n))
                 t0 = time.perf_counter()
+                self.collector.reset(seed=epoch_seed(cfg.seed, self.epoch))
                 buf, stats = self.collector.collect(per_env)
                 t1 = time.perf_counter()
                 s2c = self.augmenter.update() if self.augmenter is not None else {}
