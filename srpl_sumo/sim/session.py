@@ -38,11 +38,14 @@ class SumoOptions:
     """What SUMO does on its own collisions; the env computes crashes itself, so nothing is removed."""
     time_to_teleport_s: float = -1.0
     """-1: a jammed vehicle waits instead of jumping ahead."""
-    insertion_checks: str = "leaderGap followerGap stop arrivalSpeed speedLimit pedestrian"
-    """SUMO's checks before inserting a vehicle: all but `junction`. Reactive vehicles ignore right of way
-    (the log holds when each crossed), so SUMO refusing a logged vehicle that could not stop for a
-    junction it must yield at only turned it into a replayed one (measured on the 18 real scenarios:
-    51 -> 37 of 272 reactive vehicles fall back to replay; the expert's SR and cost are unchanged)."""
+    insertion_checks: str = "leaderGap followerGap stop arrivalSpeed pedestrian"
+    """SUMO's checks before inserting a vehicle: all but `junction` and `speedLimit`. Reactive vehicles
+    follow logged speeds and ignore right of way (the log holds when each crossed), so SUMO refusing a
+    logged vehicle that could not stop for a junction, or that drives faster than a lane ahead allows
+    ("slow lane ahead"), only turned it into a replayed one and printed an error per episode. Measured:
+    on the 18 real scenarios dropping `junction` took fallbacks to replay from 51 to 37 of 272 reactive
+    vehicles; on 12 synthetic scenarios dropping `speedLimit` took refusals from 3 to 0; the expert's SR
+    and cost are unchanged by both."""
     extra_args: tuple[str, ...] = ()
     """Further `--option value` arguments appended verbatim (argument list, never a shell string)."""
 
