@@ -41,6 +41,9 @@ def write_view(scenario: Scenario, converted: ConvertedScenario, out_dir: Path) 
             continue
         x, y = poly.exterior.xy
         ax.fill(x, y, color="0.92", zorder=0)
+        for hole in poly.interiors:  # blocks enclosed by roads are not drivable
+            hx, hy = hole.xy
+            ax.fill(hx, hy, color="white", zorder=0)
     for lane in scenario.map.lanes:
         xy = lane.centerline
         ax.plot(xy[:, 0], xy[:, 1], color="tab:blue", lw=2.5, alpha=0.35, zorder=1)
