@@ -1,0 +1,35 @@
+"""The issue's real-data figures: Expert and random policy on every real scenario, reactive traffic."""
+
+from __future__ import annotations
+
+import pytest
+
+from srpl_sumo.evaluation.episodes import evaluate_policy
+from srpl_sumo.scenario import find_scenario_files
+
+
+@pytest.fixture(scope="module")
+def real_files(shared_scenarios):
+    files = find_scenario_files([shared_scenarios])
+    assert len(files) == 18
+    return files
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("nets")
+
+
+def test_expert_succeeds_safely_on_every_real_scenario(real_files, cache):
+    df = evaluate_policy("expert", real_files, traffic="reactive", cache_root=cache, progress=False)
+    assert len(df) == 18
+    assert not df.simulation_error.any()
+    assert df.success.mean() >= 0.95
+    assert df.cost.mean() <= 0.2
+
+
+def test_random_policy_rarely_succeeds_and_costs(real_files, cache):
+    df = evaluate_policy("random", real_files, traffic="reactive", seed=0, cache_root=cache, progress=False)
+    assert len(df) == 18
+    assert df.success.mean() <= 0.15
+    assert df.cost.mean() > 0
