@@ -10,8 +10,6 @@ import pytest
 from srpl_sumo.algos import ALGORITHMS, load_policy, train
 from srpl_sumo.algos.config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
 
-pytest.importorskip("srpl_sumo.env.driving_env")
-
 
 @pytest.fixture(scope="module")
 def cache_root(tmp_path_factory):
@@ -39,12 +37,15 @@ def test_two_epochs_on_real_scenarios(algo, shared_scenarios, cache_root, tmp_pa
 
 
 @pytest.mark.slow
-def test_srpl_agent_on_real_scenarios(shared_scenarios, cache_root, tmp_path):
-    pytest.importorskip("srpl_sumo.srpl.augmenter")
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_srpl_agent_on_real_scenarios(algo, shared_scenarios, cache_root, tmp_path):
     from srpl_sumo.srpl import S2CConfig
 
     s2c = S2CConfig(updates_per_epoch=5, min_buffer_size=16, batch_size=32)
-    run = train(_config("ppo_lag", shared_scenarios, cache_root, srpl=True, s2c=s2c), tmp_path / "s", progress=False)
+    run = train(_config(algo, shared_scenarios, cache_root, srpl=True, s2c=s2c), tmp_path / algo, progress=False)
+    with open(run / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["env_steps"]) for r in rows] == [128, 256]
     policy = load_policy(run / "final.pt")
     assert policy.actor.mean[0].in_features == 156 + s2c.n_bins
     assert policy.act(np.full((2, 156), 0.5, np.float32)).shape == (2, 2)
