@@ -111,7 +111,6 @@ def test_resume_is_bit_exact(tmp_path, case):
     algo, srpl = RESUME_CASES[case]
     kw = {"algo": algo, "steps_per_epoch": 120, "num_envs": 3, "srpl": srpl}  # 40 steps per env: episodes cut at 20+20
     if srpl:
-        pytest.importorskip("srpl_sumo.srpl.augmenter")
         kw["s2c"] = {"hidden": (8,), "batch_size": 16, "updates_per_epoch": 2, "min_buffer_size": 20,
                      "buffer_size": 500, "heldout_size": 100, "target_update_period": 1}
     straight = train(_config(total_steps=360, **kw), tmp_path / "straight", progress=False)
@@ -218,7 +217,6 @@ def test_srpl_hook_wiring(tmp_path, standin_augmenter):
 
 
 def test_srpl_with_the_real_augmenter(tmp_path):
-    pytest.importorskip("srpl_sumo.srpl.augmenter")
     from srpl_sumo.srpl import S2CConfig
 
     s2c = S2CConfig(hidden=(16,), batch_size=32, updates_per_epoch=2, min_buffer_size=20, buffer_size=1000,

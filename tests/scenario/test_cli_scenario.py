@@ -33,7 +33,6 @@ def test_validate_mixed_exit_1_and_one_stderr_line(shared_scenarios, tmp_path, c
 
 
 def test_stats_json_per_set_and_overall(shared_scenarios, capsys):
-    pytest.importorskip("srpl_sumo.scenario.stats")
     assert main(["stats", str(shared_scenarios), "--json"]) == 0
     table = json.loads(capsys.readouterr().out)
     assert set(table) >= {"womd_scenarionet", "nuscenes_scenarionet", "womd_gpudrive", "all"}
@@ -41,7 +40,6 @@ def test_stats_json_per_set_and_overall(shared_scenarios, capsys):
 
 
 def test_render_real_scenario(shared_scenarios, tmp_path, capsys):
-    pytest.importorskip("srpl_sumo.scenario.render")
     out = tmp_path / "scene.png"
     assert main(["render", str(shared_scenarios / "womd_gpudrive" / "tfrecord-ab2a72c63f8fd589.json"),
                  "--out", str(out)]) == 0
@@ -51,7 +49,8 @@ def test_render_real_scenario(shared_scenarios, tmp_path, capsys):
 
 
 def test_generate_writes_a_loadable_dataset_folder(tmp_path, capsys):
-    synthetic = pytest.importorskip("srpl_sumo.scenario.synthetic")
+    from srpl_sumo.scenario import synthetic
+
     out = tmp_path / "gen"
     assert main(["generate", "--flavour", "womd-like", "--count", "2", "--seed", "3", "--out", str(out)]) == 0
     assert len(capsys.readouterr().out.strip().splitlines()) == 2

@@ -82,7 +82,8 @@ def test_dataset_folder_round_trip(real, tmp_path):
 
 
 def test_synthetic_round_trip(tmp_path):
-    synthetic = pytest.importorskip("srpl_sumo.scenario.synthetic")
+    from srpl_sumo.scenario import synthetic
+
     scenarios = synthetic.generate_set("nuplan-like", 2, 7)
     write_scenarionet_dataset(scenarios, tmp_path / "syn")
     write_tfrecord(scenarios, tmp_path / "syn.tfrecord")
