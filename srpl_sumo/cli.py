@@ -6,12 +6,12 @@ import argparse
 import importlib
 import sys
 
-# (module, attribute) pairs; each module defines add_commands(subparsers) and sets `func` defaults
+# in data-flow order; each module defines add_commands(subparsers) and sets `func` on its subparsers
 _COMMAND_MODULES = (
     "srpl_sumo.scenario.commands",
     "srpl_sumo.net.commands",
-    "srpl_sumo.env.commands",
     "srpl_sumo.algos.commands",
+    "srpl_sumo.evaluation.commands",
 )
 
 

@@ -22,7 +22,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 def _evaluate(args: argparse.Namespace) -> int:
     import sys
 
-    from ..evaluation.episodes import evaluate_policy
+    from .episodes import evaluate_policy
     from ..utils.io import atomic_write, atomic_write_json
     from ..utils.provenance import versions
 
