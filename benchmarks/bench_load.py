@@ -1,6 +1,7 @@
 """Median load time per real scenario per format (ScenarioNet pickle, GPUDrive JSON, TFRecord
 written from the real pickles), against the bare parse of the same bytes measured in the same run
-(unrestricted `pickle.loads`, `json.loads`, protobuf `ParseFromString` of the TFRecord payload).
+(the restricted unpickler alone -- never a plain `pickle.loads` on outside data --, `json.loads`,
+protobuf `ParseFromString` of the TFRecord payload).
 
     python benchmarks/bench_load.py [--repeats 5] [--json]
 """
@@ -9,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import pickle
 import statistics
 import sys
 import tempfile
@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from srpl_sumo.scenario import find_scenario_files, load, write_tfrecord
+from srpl_sumo.scenario.safe_pickle import restricted_loads
 from srpl_sumo.scenario.tfrecord import iter_records
 from srpl_sumo.scenario.womd_proto import MESSAGES
 
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             out = Path(tmp) / (f.stem + ".tfrecord")
             write_tfrecord([load(f)], out)
             tfrecords.append(out)
-        bare = {"scenarionet pickle": lambda p: pickle.loads(p.read_bytes()),
+        bare = {"scenarionet pickle": lambda p: restricted_loads(p.read_bytes(), p),
                 "gpudrive json": lambda p: json.loads(p.read_text()),
                 "womd tfrecord": _bare_tfrecord}
         for fmt, group in (("scenarionet pickle", pickles), ("gpudrive json", jsons), ("womd tfrecord", tfrecords)):
