@@ -81,26 +81,26 @@ def _through_intersection_lanes(lanes: dict[str, GraphLane]) -> set[str]:
     """Intersection lanes on some road -> intersection... -> road path; the others become road lanes."""
     inter = {k for k, gl in lanes.items() if gl.is_intersection}
     while True:
-        reach_in: set[str] = set()  # reachable from a road lane
-        stack = [b for k in lanes if k not in inter for b in lanes[k].exits if b in inter]
-        while stack:
-            k = stack.pop()
-            if k in reach_in:
-                continue
-            reach_in.add(k)
-            stack.extend(b for b in lanes[k].exits if b in inter)
-        reach_out: set[str] = set()  # reaches a road lane
-        stack = [a for k in lanes if k not in inter for a in lanes[k].entries if a in inter]
-        while stack:
-            k = stack.pop()
-            if k in reach_out:
-                continue
-            reach_out.add(k)
-            stack.extend(a for a in lanes[k].entries if a in inter)
+        roads = [k for k in lanes if k not in inter]
+        reach_in = _reachable(roads, lambda k: lanes[k].exits, inter)  # reachable from a road lane
+        reach_out = _reachable(roads, lambda k: lanes[k].entries, inter)  # reaches a road lane
         through = reach_in & reach_out
         if through == inter:
             return inter
         inter = through
+
+
+def _reachable(starts: list[str], neighbours, within: set[str]) -> set[str]:
+    """Lanes of `within` reachable from `starts` through `neighbours` links that stay inside `within`."""
+    seen: set[str] = set()
+    stack = [b for k in starts for b in neighbours(k) if b in within]
+    while stack:
+        k = stack.pop()
+        if k in seen:
+            continue
+        seen.add(k)
+        stack.extend(b for b in neighbours(k) if b in within)
+    return seen
 
 
 def _crossing_pairs(lanes: dict[str, GraphLane], ids: list[str]) -> list[tuple[str, str]]:
