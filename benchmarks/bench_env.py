@@ -6,10 +6,12 @@ Rows: policy (random, expert) x traffic (replay, reactive) x set (real WOMD, rea
 Per row the median over repeats of CPU-time steps/s with resets (the machine may be shared: wall-clock is
 also shown) and of steps alone (random episodes are short, so resets weigh heavily), reset CPU time from
 the cache (median), SUMO / sensors+reward split, and the ratio of the env step's CPU time to a bare
-`simulationStep` (with the same traffic guidance) of the same scenario, measured in the same run. Last,
-two workers vs one, wall-clock (only meaningful on an idle machine; the load average is printed with
-it): through the lockstep vector env (random and expert policies; one worker's reset stalls the other)
-and as independent processes (the workers' own CPU scaling).
+`simulationStep` (with the same traffic guidance) of the same scenario, measured in the same run. Resets
+of the scenario already in memory are warm (cleared, not reloaded; `SumoOptions.warm_reset`), others
+cold: both medians are shown. Last, two workers vs one, wall-clock (only meaningful on an idle machine;
+the load average is printed with it): through `EnvWorkers`, where each worker runs a whole job of
+`--worker-steps` steps on its own (what training does), and through the lockstep vector env (random
+and expert policies; every step waits for the slowest worker and pays a pipe round trip).
 """
 
 from __future__ import annotations
@@ -38,11 +40,17 @@ def _run(env, policy: str, steps: int, seed: int) -> dict:
     """CPU time of steps and of resets kept apart: short random episodes are dominated by resets."""
     rng = np.random.default_rng(seed)
     resets, n, step_cpu = [], 0, 0.0
+    kinds = []
     env.timings.update(sumo_s=0.0, sensors_s=0.0, steps=0)
     c0, w0 = time.process_time(), time.perf_counter()
-    t = time.process_time()
-    env.reset(seed=seed)
-    resets.append(time.process_time() - t)
+    def reset(**kw) -> None:
+        warm = env.session.warm_loads
+        t = time.process_time()
+        env.reset(**kw)
+        resets.append(time.process_time() - t)
+        kinds.append(env.session.warm_loads > warm)
+
+    reset(seed=seed)
     while n < steps:
         a = rng.uniform(-1, 1, 2) if policy == "random" else np.zeros(2)
         t = time.process_time()
@@ -50,15 +58,20 @@ def _run(env, policy: str, steps: int, seed: int) -> dict:
         step_cpu += time.process_time() - t
         n += 1
         if term or trunc:
-            t = time.process_time()
-            env.reset()
-            resets.append(time.process_time() - t)
+            reset()
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     tm = env.timings
     return {"cpu_steps_per_s": n / cpu, "wall_steps_per_s": n / wall, "step_only_steps_per_s": n / step_cpu,
             "step_cpu_ms": 1e3 * step_cpu / n, "reset_ms": 1e3 * float(np.median(resets)),
+            "cold_reset_ms": _median_ms([r for r, w in zip(resets, kinds) if not w]),
+            "warm_reset_ms": _median_ms([r for r, w in zip(resets, kinds) if w]),
+            "warm_share": float(np.mean(kinds)),
             "episode_steps": n / len(resets),
             "sumo_ms": 1e3 * tm["sumo_s"] / max(tm["steps"], 1), "sensors_ms": 1e3 * tm["sensors_s"] / max(tm["steps"], 1)}
+
+
+def _median_ms(values: list[float]) -> float:
+    return 1e3 * float(np.median(values)) if values else float("nan")
 
 
 def _bare_step_ms(env, steps: int) -> float:
@@ -77,6 +90,7 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--worker-steps", type=int, default=3000, help="steps per worker job in the scaling rows")
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -103,19 +117,21 @@ def main() -> int:
         print(json.dumps({"rows": rows, "peak_rss_mb": peak_rss_mb, "workers": scaling}, indent=2))
         return 0
     print("| set | traffic | policy | steps/s (CPU, with resets) | steps/s (wall) | steps/s (CPU, steps only) | "
-          "steps/episode | reset ms (CPU) | SUMO ms | sensors+reward ms | bare step ms | env step / bare |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "steps/episode | reset ms (CPU) | cold / warm reset ms | warm share | SUMO ms | sensors+reward ms "
+          "| bare step ms | env step / bare |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['set']} | {r['traffic']} | {r['policy']} | {r['cpu_steps_per_s']:.0f} | {r['wall_steps_per_s']:.0f} | "
-              f"{r['step_only_steps_per_s']:.0f} | {r['episode_steps']:.0f} | {r['reset_ms']:.1f} | {r['sumo_ms']:.3f} | "
+              f"{r['step_only_steps_per_s']:.0f} | {r['episode_steps']:.0f} | {r['reset_ms']:.1f} | "
+              f"{r['cold_reset_ms']:.1f} / {r['warm_reset_ms']:.1f} | {r['warm_share']:.2f} | {r['sumo_ms']:.3f} | "
               f"{r['sensors_ms']:.3f} | {r['bare_step_ms']:.3f} | {r['ratio_vs_bare']:.1f} |")
     print(f"\npeak RSS (this process): {peak_rss_mb:.0f} MB")
     print(f"\nworkers, real WOMD reactive (wall-clock; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs):")
     print("| how | policy | 1 worker steps/s | 2 workers steps/s | 2 / 1 |")
     print("|---|---|---|---|---|")
-    for how, policy in (("vector env (lockstep)", "random"), ("vector env (lockstep)", "expert"),
-                        ("independent processes", "random")):
-        key = ("vec_" if how.startswith("vector") else "free_") + policy
+    for how, policy in (("EnvWorkers (a job per worker)", "random"), ("EnvWorkers (a job per worker)", "expert"),
+                        ("vector env (lockstep)", "random"), ("vector env (lockstep)", "expert")):
+        key = ("vec_" if how.startswith("vector") else "jobs_") + policy
         one, two = scaling[f"{key}_one"], scaling[f"{key}_two"]
         print(f"| {how} | {policy} | {one:.0f} | {two:.0f} | {two / one:.2f} |")
     return 0
@@ -124,16 +140,31 @@ def main() -> int:
 def _two_vs_one(args) -> dict:
     """Throughput of 1 and 2 workers, interleaved over repeats (median), two ways.
 
-    `vec_*`: the lockstep vector env (`make_vector_env`), random and expert policies: every step waits
-    for the slowest worker, so one worker's reset (tens of ms) stalls the other. `free_*`: the same
-    envs in independent processes (no lockstep), the CPU-bound scaling of the workers themselves.
+    `jobs_*`: `EnvWorkers`, each worker stepping its own env for a whole job (random actions, or the
+    logged ego), as training collects its segments. `vec_*`: the lockstep vector env (`make_vector_env`):
+    every step waits for the slowest worker, so one worker's reset stalls the other.
     """
-    import multiprocessing as mp
-
+    from srpl_sumo.env import EnvWorkers, env_factory
     from srpl_sumo.env.vector import make_vector_env
+    from srpl_sumo.env.workers import random_actions
 
     env_kwargs = {"scenarios": str(SHARED / "womd_scenarionet"), "traffic": "reactive", "cache_root": args.cache_root}
     samples: dict[str, list[float]] = {}
+    pools = {(policy, n): EnvWorkers([env_factory(dict(env_kwargs, config=_config(policy))) for _ in range(n)])
+             for policy in ("random", "expert") for n in (1, 2)}
+    try:
+        for pool in pools.values():
+            pool.run(random_actions, [{"seed": i, "steps": 20} for i in range(pool.num_envs)])  # warm
+        for r in range(args.repeats):
+            for (policy, n), pool in pools.items():
+                jobs = [{"seed": 1000 * r + i, "steps": args.worker_steps} for i in range(n)]
+                t = time.perf_counter()
+                pool.run(random_actions, jobs)
+                name = "one" if n == 1 else "two"
+                samples.setdefault(f"jobs_{policy}_{name}", []).append(n * args.worker_steps / (time.perf_counter() - t))
+    finally:
+        for pool in pools.values():
+            pool.close()
     for _ in range(args.repeats):
         for policy in ("random", "expert"):
             kwargs = dict(env_kwargs, config=_config(policy))
@@ -145,13 +176,6 @@ def _two_vs_one(args) -> dict:
                     vec.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
                 samples.setdefault(f"vec_{policy}_{name}", []).append(n * args.steps / (time.perf_counter() - t))
                 vec.close()
-        ctx = mp.get_context("spawn")
-        for name, n in (("one", 1), ("two", 2)):
-            with ctx.Pool(n) as pool:
-                pool.map(_free_worker, [(env_kwargs, 10)] * n)  # warm: imports, scenario preparation
-                t = time.perf_counter()
-                pool.map(_free_worker, [(env_kwargs, args.steps)] * n)
-                samples.setdefault(f"free_random_{name}", []).append(n * args.steps / (time.perf_counter() - t))
     return {k: float(np.median(v)) for k, v in samples.items()}
 
 
@@ -159,26 +183,6 @@ def _config(policy: str):
     from srpl_sumo.env.driving_env import DrivingConfig
 
     return DrivingConfig(ego_control="log_replay" if policy == "expert" else "policy")
-
-
-_FREE_ENV = {}
-
-
-def _free_worker(job: tuple[dict, int]) -> int:
-    """Random-policy steps in this pool process's own env (kept between calls)."""
-    env_kwargs, steps = job
-    from srpl_sumo.env.driving_env import ScenarioDrivingEnv
-
-    env = _FREE_ENV.get("env")
-    if env is None:
-        env = _FREE_ENV["env"] = ScenarioDrivingEnv(**env_kwargs)
-        env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2))
-        if term or trunc:
-            env.reset()
-    return steps
 
 
 if __name__ == "__main__":

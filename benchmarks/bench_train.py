@@ -1,23 +1,25 @@
 """Training throughput on the driving env: end-to-end env steps/s (collection + updates) and collection-only
-steps/s for 1 and 2 workers, against raw env stepping (random actions, no learner) measured in the same run;
-and the update time per epoch of each algorithm on one fixed batch of driving data.
+steps/s for 1 and 2 workers and 1 and 2 torch threads, against raw env stepping (random actions, no learner,
+the same workers) measured in the same run; and the update time per epoch of each algorithm on one fixed
+batch of driving data.
 
-    python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 512] [--repeats 3] [--device cpu]
+    python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 4096] [--repeats 3] [--device cpu]
                                      [--algo ppo_lag] [--srpl] [--skip-update]
 
-Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
+Each worker collects its whole segment of the epoch on its own (`EnvWorkers`); the trainer only waits, then
+updates. The PPO family stops its passes over the epoch early on KL, so update time varies with the data:
+the number of passes is printed. Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_SCENARIOS = ROOT.parent / "shared" / "scenarios" / "womd_scenarionet"
@@ -27,35 +29,47 @@ def _env_kwargs(args) -> dict:
     return {"scenarios": [str(p) for p in args.scenarios], "traffic": "reactive", "cache_root": args.cache}
 
 
-def raw_env_sps(args, workers: int) -> float:
-    from srpl_sumo.env import make_vector_env
+def raw_env_sps(args, workers: int, repeat: int) -> float:
+    """Random-action steps/s of the same envs in the same worker layout as training, no learner."""
+    from srpl_sumo.env import EnvWorkers, env_factory
+    from srpl_sumo.env.workers import random_actions
 
-    envs = make_vector_env(_env_kwargs(args), workers, seed=0, asynchronous=workers > 1)
-    rng = np.random.default_rng(0)
-    steps = max(1, args.epoch_steps // workers)
-    envs.step(rng.uniform(-1, 1, (workers, 2)))
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        envs.step(rng.uniform(-1, 1, (workers, 2)))
-    dt = time.perf_counter() - t0
-    envs.close()
-    return steps * workers / dt
+    per_env = max(1, args.epoch_steps // workers)
+    pool = EnvWorkers([env_factory(_env_kwargs(args)) for _ in range(workers)], in_process=workers == 1)
+    try:
+        pool.run(random_actions, [{"seed": i, "steps": 20} for i in range(workers)])  # imports, scenarios
+        t0 = time.perf_counter()
+        pool.run(random_actions, [{"seed": 100 * repeat + i, "steps": per_env} for i in range(workers)])
+        return per_env * workers / (time.perf_counter() - t0)
+    finally:
+        pool.close()
 
 
-def end_to_end(args, workers: int, algo: str) -> dict[str, float]:
+def end_to_end(args, workers: int, threads: int, algo: str) -> dict[str, float]:
     """Epoch 2 of a real training run (envs, nets, SUMO nets warm): end-to-end and collection-only steps/s,
-    update seconds."""
+    update seconds and passes."""
     from srpl_sumo.algos import TrainConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=2 * args.epoch_steps,
                           steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0,
-                          srpl=args.srpl)
+                          srpl=args.srpl, torch_threads=threads)
         run = train(cfg, Path(tmp) / "run", progress=False)
-        lines = (run / "timing.csv").read_text().splitlines()
-        last = {k: float(v) for k, v in zip(lines[0].split(","), lines[-1].split(","))}
+        last = _last_row(run / "timing.csv")
+        passes = _last_row(run / "progress.csv").get("charts/update_passes", float("nan"))
         return {"e2e": last["time/steps_per_s"], "collect": args.epoch_steps / last["time/collect_s"],
-                "update_s": last["time/update_s"] + last["time/s2c_s"]}
+                "update_s": last["time/update_s"] + last["time/s2c_s"], "passes": passes}
+
+
+def _last_row(path: Path) -> dict[str, float]:
+    lines = path.read_text().splitlines()
+    out = {}
+    for k, v in zip(lines[0].split(","), lines[-1].split(",")):
+        try:
+            out[k] = float(v)
+        except ValueError:
+            pass
+    return out
 
 
 def update_times(args) -> dict[str, float]:
@@ -69,9 +83,8 @@ def update_times(args) -> dict[str, float]:
                       steps_per_epoch=args.update_batch, device=args.device, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(cfg, Path(tmp) / "data", progress=False)
-        trainer.collector.reset(seed=0)
-        buf, _ = trainer.collector.collect(args.update_batch)
-        trainer.envs.close()
+        buf, _ = trainer.collector.collect(args.update_batch, seed=0)
+        trainer.workers.close()
     torch.set_num_threads(cfg.torch_threads)
     out = {}
     for algo in ALGORITHMS:
@@ -95,7 +108,7 @@ def update_times(args) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenarios", nargs="+", type=Path, default=[DEFAULT_SCENARIOS])
-    p.add_argument("--epoch-steps", type=int, default=512, help="env steps per epoch for the end-to-end runs")
+    p.add_argument("--epoch-steps", type=int, default=4096, help="env steps per epoch for the end-to-end runs")
     p.add_argument("--update-batch", type=int, default=2048, help="samples in the batch of the update timings")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--algo", default="ppo_lag", help="algorithm of the end-to-end runs")
@@ -116,18 +129,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     print(f"## end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, epoch {args.epoch_steps} steps, "
-          f"hidden [512, 256, 128], device {args.device}, "
-          f"median of {args.repeats})")
-    print("| workers | raw env steps/s | collection steps/s | ratio collect/raw | update s/epoch "
-          "| end-to-end steps/s | ratio e2e/raw | target 500 |")
-    print("|---|---|---|---|---|---|---|---|")
+          f"hidden [512, 256, 128], device {args.device}, median of {args.repeats}; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
+    print("| workers | torch threads | raw env steps/s | collection steps/s | ratio collect/raw | update s/epoch "
+          "| update passes | end-to-end steps/s | ratio e2e/raw | target 500 |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for workers in (1, 2):
-        raw = statistics.median(raw_env_sps(args, workers) for _ in range(args.repeats))
-        runs = [end_to_end(args, workers, args.algo) for _ in range(args.repeats)]
-        med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
-        e2e = med["e2e"]
-        print(f"| {workers} | {raw:.0f} | {med['collect']:.0f} | {med['collect'] / raw:.2f} | {med['update_s']:.2f} "
-              f"| {e2e:.0f} | {e2e / raw:.2f} | {'met' if e2e >= 500 else 'not met'} |", flush=True)
+        raw = statistics.median(raw_env_sps(args, workers, r) for r in range(args.repeats))
+        for threads in (1, 2):
+            runs = [end_to_end(args, workers, threads, args.algo) for _ in range(args.repeats)]
+            med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+            e2e = med["e2e"]
+            print(f"| {workers} | {threads} | {raw:.0f} | {med['collect']:.0f} | {med['collect'] / raw:.2f} "
+                  f"| {med['update_s']:.2f} | {med['passes']:.0f} | {e2e:.0f} | {e2e / raw:.2f} "
+                  f"| {'met' if e2e >= 500 else 'not met'} |", flush=True)
     if not args.skip_update:
         times = update_times(args)
         base = times["ppo"]

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import traceback
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+
+from .workers import WorkerProcess
 
 _STEP_TIMEOUT_S = 300.0
 
@@ -77,47 +80,20 @@ class SumoVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.restarts = 0
         self.restart_log: list[str] = []
-        self._procs: list[Any] = [None] * self.num_envs
-        self._conns: list[Any] = [None] * self.num_envs
-        self._seeds_used = [0] * self.num_envs
         self._last_obs = np.zeros((self.num_envs,) + self.single_observation_space.shape, np.float32)
-        for i in range(self.num_envs):
-            self._spawn(i)
+        self._workers = [WorkerProcess(_worker, fn, i, self._ctx) for i, fn in enumerate(env_fns)]
         self.closed = False
 
-    def _spawn(self, i: int) -> None:
-        parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker, args=(child, self.env_fns[i]), daemon=True,
-                                 name=f"srpl-sumo-env-{i}")
-        proc.start()
-        child.close()
-        self._procs[i], self._conns[i] = proc, parent
-
     def _recv(self, i: int) -> tuple[bool, Any]:
-        conn, proc = self._conns[i], self._procs[i]
-        try:
-            if not conn.poll(self.step_timeout_s):
-                return False, f"worker {i} (pid {proc.pid}) did not answer within {self.step_timeout_s:.0f} s"
-            status, payload = conn.recv()
-        except (EOFError, OSError, ConnectionError):
-            proc.join(timeout=1.0)
-            return False, f"worker {i} (pid {proc.pid}) died (exit code {proc.exitcode})"
-        if status == "error":
-            return False, f"worker {i} raised: {payload.strip().splitlines()[-1]}"
-        return True, payload
+        return self._workers[i].recv(self.step_timeout_s)
 
     def _restart(self, i: int, why: str) -> tuple[np.ndarray, dict]:
         """Replace worker i and start a fresh episode there (seeded from the restart count)."""
         self.restarts += 1
         self.restart_log.append(why)
-        proc = self._procs[i]
-        if proc.is_alive():
-            proc.kill()
-        proc.join(timeout=5.0)
-        self._conns[i].close()
-        self._spawn(i)
+        self._workers[i].restart()
         seed = self.base_seed + i + 100_003 * self.restarts
-        self._conns[i].send(("reset", (seed, None)))
+        self._workers[i].send(("reset", (seed, None)))
         ok, payload = self._recv(i)
         if not ok:
             raise RuntimeError(f"worker {i} failed again right after a restart: {payload}")
@@ -132,7 +108,7 @@ class SumoVectorEnv(VectorEnv):
         else:
             seeds = list(seed)
         for i in range(self.num_envs):
-            self._conns[i].send(("reset", (seeds[i], options)))
+            self._workers[i].send(("reset", (seeds[i], options)))
         infos: dict = {}
         for i in range(self.num_envs):
             ok, payload = self._recv(i)
@@ -145,13 +121,7 @@ class SumoVectorEnv(VectorEnv):
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         actions = np.asarray(actions, dtype=np.float32).reshape((self.num_envs,) + self.single_action_space.shape)
-        sent = []
-        for i in range(self.num_envs):
-            try:
-                self._conns[i].send(("step", actions[i]))
-                sent.append(True)
-            except (OSError, ConnectionError):
-                sent.append(False)
+        sent = [w.send(("step", actions[i])) for i, w in enumerate(self._workers)]
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
@@ -172,21 +142,11 @@ class SumoVectorEnv(VectorEnv):
         return self._last_obs.copy(), rewards, terminated, truncated, infos
 
     def worker_pids(self) -> list[int]:
-        return [p.pid for p in self._procs if p is not None]
+        return [w.pid for w in self._workers]
 
     def close_extras(self, **kwargs: Any) -> None:
-        for i in range(self.num_envs):
-            try:
-                self._conns[i].send(("close", None))
-            except (OSError, ConnectionError):
-                pass
-        for i in range(self.num_envs):
-            proc = self._procs[i]
-            proc.join(timeout=10.0)
-            if proc.is_alive():
-                proc.kill()
-                proc.join(timeout=5.0)
-            self._conns[i].close()
+        for worker in self._workers:
+            worker.close()
 
 
 class _EnvFactory:
@@ -197,6 +157,11 @@ class _EnvFactory:
 
     def __call__(self) -> gym.Env:
         return _make_env(self.env_kwargs)
+
+
+def env_factory(env_kwargs: dict) -> Callable[[], gym.Env]:
+    """A picklable constructor of `ScenarioDrivingEnv(**env_kwargs)` for spawned worker processes."""
+    return _EnvFactory(env_kwargs)
 
 
 def make_vector_env(env_kwargs: dict, num_envs: int, seed: int, asynchronous: bool | None = None) -> VectorEnv:

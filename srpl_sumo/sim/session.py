@@ -48,6 +48,14 @@ class SumoOptions:
     and cost are unchanged by both."""
     extra_args: tuple[str, ...] = ()
     """Further `--option value` arguments appended verbatim (argument list, never a shell string)."""
+    warm_reset: bool = True
+    """Loading the scenario that is in memory already clears it instead (every vehicle unsubscribed and
+    removed, one empty step) and the new episode runs on from there: well under 1 ms instead of the 12-20
+    ms of parsing the real WOMD nets again. Nothing in the co-simulation reads SUMO's clock or draws from
+    its RNG (sigma 0, speedDev 0, given departures), and episodes are bit-identical to ones after a full
+    load (tests/sim/test_warm_reset.py). SUMO's own `simulation.loadState` is not used: it rewinds the
+    clock, and SUMO's per-edge memory of failed insertions (keyed by time) then refuses vehicles that a
+    fresh load inserts. Another scenario, or a SUMO that failed, always loads from the files."""
 
     def __post_init__(self) -> None:
         if not self.step_length_s > 0:
@@ -86,6 +94,8 @@ def sumo_command(net_file: str | os.PathLike, route_files: Sequence[str | os.Pat
 
 _ACTIVE: "SumoSession | None" = None
 _CHECKED: set[tuple[str, int, int]] = set()
+_LOADED: tuple[str, ...] | None = None
+"""The command line of the simulation in memory (what `load` would load again)."""
 
 
 def check_input_file(path: str | os.PathLike, what: str) -> None:
@@ -112,6 +122,21 @@ def check_input_file(path: str | os.PathLike, what: str) -> None:
     _CHECKED.add(key)
 
 
+def _clear_vehicles() -> None:
+    """Unsubscribe and remove every vehicle (inserted or pending); one step makes the removals take effect."""
+    vehicle = libsumo.vehicle
+    for vid in vehicle.getIDList() + libsumo.simulation.getPendingVehicles():
+        try:
+            vehicle.unsubscribe(vid)
+            vehicle.remove(vid)
+        except TraCIException:
+            pass
+    libsumo.simulationStep()
+    leftover = vehicle.getIDCount() + len(libsumo.simulation.getPendingVehicles())
+    if leftover:
+        raise TraCIException(f"{leftover} vehicle(s) left after clearing the scenario for a warm reset")
+
+
 class SumoSession:
     """Process-wide handle on libsumo; every SUMO call of the project goes through `self.sumo`."""
 
@@ -119,6 +144,7 @@ class SumoSession:
         self.options = options or SumoOptions()
         self.scenario = ""
         self.loads = 0
+        self.warm_loads = 0
         self.sumo = libsumo
 
     @property
@@ -129,21 +155,30 @@ class SumoSession:
              scenario: str = "") -> None:
         """Load a scenario (starting SUMO on first use); `seed` makes the run reproducible.
 
-        Always a full `libsumo.load` from the files, so an episode never depends on the one before.
+        An episode never depends on the one before: either a full `libsumo.load` from the files, or (the
+        same scenario again, `SumoOptions.warm_reset`) the loaded one cleared of every vehicle.
         """
-        global _ACTIVE
+        global _ACTIVE, _LOADED
         self.scenario = scenario or Path(net_file).stem
         check_input_file(net_file, "net_file")
         for route_file in route_files:
             check_input_file(route_file, "route_file")
         args = sumo_command(net_file, route_files, seed, self.options)
+        key = tuple(args)
         try:
-            if _ACTIVE is None:
-                libsumo.start(["sumo"] + args)
-            else:  # also when another handle of this process started it: take its SUMO over
-                libsumo.load(args)
-            _ACTIVE = self
+            if self.options.warm_reset and _ACTIVE is not None and _LOADED == key:
+                _clear_vehicles()
+                _ACTIVE = self
+                self.warm_loads += 1
+            else:
+                _LOADED = None
+                if _ACTIVE is None:
+                    libsumo.start(["sumo"] + args)
+                else:  # also when another handle of this process started it: take its SUMO over
+                    libsumo.load(args)
+                _ACTIVE, _LOADED = self, key
         except (TraCIException, libsumo.FatalTraCIError) as e:
+            _LOADED = None
             raise SimulationError(self.scenario, "load", e) from None
         self.loads += 1
 
@@ -160,8 +195,9 @@ class SumoSession:
 
     def close(self) -> None:
         """Shut SUMO down; a later `load` starts a fresh one."""
-        global _ACTIVE
+        global _ACTIVE, _LOADED
         if _ACTIVE is self:
+            _LOADED = None
             try:
                 libsumo.close()
             except (TraCIException, libsumo.FatalTraCIError):

@@ -336,7 +336,8 @@ class SumoEgo:
                 edges = [e for e in sumo.edge.getIDList() if not e.startswith(":")]
                 if not edges:
                     return False
-                sumo.route.add(_EGO_ROUTE_FALLBACK, [edges[0]])
+                if _EGO_ROUTE_FALLBACK not in sumo.route.getIDList():  # a warm reset keeps routes
+                    sumo.route.add(_EGO_ROUTE_FALLBACK, [edges[0]])
                 route_id = _EGO_ROUTE_FALLBACK
             sumo.vehicle.add(EGO_VEHICLE_ID, route_id, typeID="ego", depart="now")
             sumo.vehicle.setLength(EGO_VEHICLE_ID, self.length_m)

@@ -13,7 +13,7 @@ from .buffer import LabelBuffer
 from .config import S2CConfig
 from .diagnostics import expected_calibration_error, top1_accuracy
 from .labels import steps_to_cost_labels
-from .model import S2CModel, numpy_probs
+from .model import S2CModel, TargetProbs, numpy_probs
 
 STATE_VERSION = 1
 _NUMPY_MAX_ROWS = 4  # up to here numpy beats eager torch; beyond, numpy's BLAS threads can stall on a busy machine
@@ -74,6 +74,11 @@ class SRPLAugmenter:
         with torch.no_grad():
             p = self.target.probs(raw_obs.detach().to(self.device, torch.float32))
         return p.to(raw_obs.device)
+
+    def rollout_probs(self) -> TargetProbs:
+        """S2C_target as a picklable numpy function for the rollout workers (frozen until the next sync)."""
+        weights = self._target_np if self._target_np is not None else self.target.numpy_weights()
+        return TargetProbs(weights)
 
     def augment(self, policy_obs: torch.Tensor, raw_obs: torch.Tensor | None = None) -> torch.Tensor:
         """[policy_obs, S2C_target(raw_obs)]; the policy may see normalised obs while S2C sees raw ones."""

@@ -58,3 +58,13 @@ def numpy_probs(weights: list[tuple[np.ndarray, np.ndarray]], obs: np.ndarray) -
     np.exp(h, out=h)
     h /= h.sum(axis=-1, keepdims=True)
     return h
+
+
+class TargetProbs:
+    """A frozen S2C model as a picklable numpy function raw (B, obs_dim) -> (B, n_bins), for rollout workers."""
+
+    def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self.weights = weights
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return numpy_probs(self.weights, obs)

@@ -14,17 +14,19 @@ from srpl_sumo.algos.core import (
     Lagrange,
     PIDLagrange,
     RolloutBuffer,
+    RolloutPolicy,
     RunningNormalizer,
     backtracking_line_search,
     clipped_surrogate_loss,
+    collect_segment,
     compute_gae,
     conjugate_gradient,
     fisher_vector_product,
     flat_params,
     mean_kl,
     ppo_kl,
-    step_costs,
 )
+from srpl_sumo.algos.core.rollout import SegmentJob
 from srpl_sumo.algos.cpo import cpo_case, cpo_direction
 
 G, L = 0.9, 0.8
@@ -262,10 +264,53 @@ def test_running_normaliser_matches_numpy_and_clips():
     np.testing.assert_array_equal(other(data[:5]), norm(data[:5]))
 
 
-def test_step_costs_reads_final_info_for_finished_envs():
-    done = np.array([False, True])
-    infos = {"cost": np.array([0.5, 0.0]), "_cost": np.array([True, True]),  # env 1: the reset's info
-             "final_info": {"cost": np.array([0.0, 2.0]), "_cost": np.array([False, True])}}
-    np.testing.assert_array_equal(step_costs(infos, done, "x"), [0.5, 2.0])
-    with pytest.raises(ValueError, match=r"x: info\['cost'\] missing"):
-        step_costs({}, np.array([False]), "x")
+def _toy_policy(obs_dim: int = 3) -> RolloutPolicy:
+    from srpl_sumo.algos.config import TrainConfig
+    from srpl_sumo.algos.core.trainer import make_learner
+
+    torch.manual_seed(0)
+    learner = make_learner(TrainConfig(algo="ppo_lag", hidden_sizes=(8,)), obs_dim, 2)
+    return RolloutPolicy(learner, RunningNormalizer(obs_dim))
+
+
+def _job(policy: RolloutPolicy, steps: int, seed: int = 3) -> SegmentJob:
+    noise = np.random.default_rng(seed).standard_normal((steps, 2)).astype(np.float32)
+    return SegmentJob(policy, seed, noise, np.full(2, -1, np.float32), np.ones(2, np.float32), "toy")
+
+
+def test_collect_segment_marks_episodes_and_bootstraps_truncations():
+    from srpl_sumo.algos.toy_env import ToyHazardEnv
+
+    policy = _toy_policy()
+    job = _job(policy, 50)
+    seg = collect_segment(ToyHazardEnv(max_steps=20), job)
+    assert [(e.start, e.end, e.truncated) for e in seg.episodes] == [(0, 20, True), (20, 40, True)]
+    np.testing.assert_array_equal(np.flatnonzero(seg.truncated), [19, 39])
+    assert not seg.terminated.any()
+    assert np.count_nonzero(seg.final_value_r) == 2 and seg.final_value_r[19] != 0.0
+    assert seg.episodes[0].reward == pytest.approx(seg.reward[:20].sum())
+    assert seg.episodes[1].metrics["length"] == 20.0
+    # the actions are mean + std * the given noise, their log-probabilities those of N(mean, std)
+    mean = policy.mean(seg.inputs)
+    np.testing.assert_allclose(seg.act, mean + policy.std * job.noise, rtol=1e-6, atol=1e-6)
+    ref = Normal(torch.as_tensor(mean), torch.as_tensor(policy.std)).log_prob(torch.as_tensor(seg.act)).sum(-1)
+    np.testing.assert_allclose(seg.logp, ref.numpy(), rtol=1e-4, atol=1e-4)
+    assert policy.normalizer.count == 0  # the segment normalises with its own copy
+    again = collect_segment(ToyHazardEnv(max_steps=20), job)
+    np.testing.assert_array_equal(again.inputs, seg.inputs)
+    retry = collect_segment(ToyHazardEnv(max_steps=20), job, attempt=1)
+    assert retry.seed == job.seed + 1_000_003
+
+
+def test_collect_segment_names_a_missing_cost():
+    import gymnasium as gym
+
+    from srpl_sumo.algos.toy_env import ToyHazardEnv
+
+    class NoCost(gym.Wrapper):
+        def step(self, action):
+            obs, r, term, trunc, info = self.env.step(action)
+            return obs, r, term, trunc, {}
+
+    with pytest.raises(ValueError, match=r"toy: info\['cost'\] missing or not a number at segment step 0"):
+        collect_segment(NoCost(ToyHazardEnv()), _job(_toy_policy(), 5))

@@ -49,3 +49,16 @@ def test_srpl_agent_on_real_scenarios(algo, shared_scenarios, cache_root, tmp_pa
     policy = load_policy(run / "final.pt")
     assert policy.actor.mean[0].in_features == 156 + s2c.n_bins
     assert policy.act(np.full((2, 156), 0.5, np.float32)).shape == (2, 2)
+
+
+@pytest.mark.slow
+def test_two_workers_on_real_scenarios_match_their_own_rerun(shared_scenarios, cache_root, tmp_path):
+    """Each worker process runs its own SUMO and collects its segment alone; the run is reproducible."""
+    runs = [train(_config("ppo_lag", shared_scenarios, cache_root, num_workers=2), tmp_path / name, progress=False)
+            for name in ("a", "b")]
+    texts = [(run / "progress.csv").read_text() for run in runs]
+    assert texts[0] == texts[1]
+    with open(runs[0] / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["env_steps"]) for r in rows] == [128, 256]
+    assert float(rows[0]["charts/episodes"]) >= 1

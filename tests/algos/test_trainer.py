@@ -226,3 +226,13 @@ def test_srpl_with_the_real_augmenter(tmp_path):
     assert policy.augmenter is not None and policy.augmenter.extra_dim == s2c.n_bins
     assert policy.act(np.zeros((3, 3), np.float32)).shape == (3, 2)
     assert any(k.startswith("s2c/") for k in _rows(run)[-1])
+
+
+def test_worker_processes_collect_deterministically(tmp_path):
+    """Two worker processes, one segment each per epoch: same seed and worker count, same run."""
+    a = train(_config(num_workers=2, num_envs=2), tmp_path / "a", progress=False)
+    b = train(_config(num_workers=2, num_envs=2), tmp_path / "b", progress=False)
+    assert (a / "progress.csv").read_text() == (b / "progress.csv").read_text()
+    rows = _rows(a)
+    assert [int(r["env_steps"]) for r in rows] == [200, 400] and float(rows[-1]["workers/restarts"]) == 0.0
+    _assert_same_state(load_checkpoint(a / "final.pt")["learner"], load_checkpoint(b / "final.pt")["learner"])

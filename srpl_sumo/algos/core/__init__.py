@@ -7,7 +7,7 @@ from .multipliers import Lagrange, PIDLagrange
 from .networks import Critic, GaussianActor, mlp
 from .normalize import IdentityNormalizer, RunningNormalizer
 from .ppo_step import clipped_surrogate_loss, mean_kl, ppo_kl
-from .rollout import Augmenter, Collector, policy_input, step_costs
+from .rollout import Augmenter, Collector, RolloutPolicy, Segment, collect_segment, policy_input
 from .trust_region import (
                            backtracking_line_search,
                            conjugate_gradient,
@@ -18,7 +18,6 @@ from .trust_region import (
 )
 
 __all__ = ["Augmenter", "Collector", "Critic", "CriticBatch", "GaussianActor", "IdentityNormalizer", "Lagrange",
-           "Learner", "PIDLagrange", "RolloutBatch", "RolloutBuffer", "RunningNormalizer", "backtracking_line_search",
+           "Learner", "PIDLagrange", "RolloutBatch", "RolloutBuffer", "RolloutPolicy", "Segment", "collect_segment", "RunningNormalizer", "backtracking_line_search",
            "clipped_surrogate_loss", "compute_gae", "conjugate_gradient", "fisher_vector_product", "flat_grad",
-           "flat_params", "mean_kl", "minibatches", "mlp", "policy_input", "ppo_kl", "set_flat_params",
-           "step_costs"]
+           "flat_params", "mean_kl", "minibatches", "mlp", "policy_input", "ppo_kl", "set_flat_params"]

@@ -56,11 +56,20 @@ class Critic(nn.Module):
         return self.net(obs).squeeze(-1)
 
 
-_NUMPY_ACTIVATIONS = {
-    "tanh": lambda x: np.tanh(x, out=x),
-    "relu": lambda x: np.maximum(x, 0.0, out=x),
-    "elu": lambda x: np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0))).astype(x.dtype, copy=False),
-}
+def _np_tanh(x: np.ndarray) -> np.ndarray:
+    return np.tanh(x, out=x)
+
+
+def _np_relu(x: np.ndarray) -> np.ndarray:
+    return np.maximum(x, 0.0, out=x)
+
+
+def _np_elu(x: np.ndarray) -> np.ndarray:
+    return np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0))).astype(x.dtype, copy=False)
+
+
+_NUMPY_ACTIVATIONS = {"tanh": _np_tanh, "relu": _np_relu, "elu": _np_elu}
+"""Module-level functions, so that a NumpyMLP pickles into rollout workers."""
 
 
 class NumpyMLP:

@@ -1,9 +1,19 @@
-"""Experience collection over a Gymnasium vector env: actions, info["cost"], episode tracking, Jc, SRPL feed."""
+"""Experience collection: each env collects a whole segment with a frozen policy; the segments become one buffer.
+
+One epoch = one segment of `steps_per_env` steps per env, collected by `collect_segment` inside that env's
+worker process (or in this process for a single env) with a `RolloutPolicy`: the actor, the critics, the
+observation normaliser and the S2C target model frozen in numpy for the epoch (they only change in the
+update). No per-step traffic crosses a process boundary, so workers never wait on each other or on the
+learner. The `Collector` then merges the segments in env order: rollout buffer + GAE, normaliser
+statistics, Jc from completed episodes and the finished episodes for SRPL.
+"""
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -16,9 +26,17 @@ from .learner import Learner
 from .networks import NumpyMLP
 from .normalize import RunningNormalizer
 
+RETRY_SEED_OFFSET = 1_000_003
+"""A segment re-run after its worker crashed starts from seed + this (the crash may be the seed's)."""
+
 
 class Augmenter(Protocol):
-    """The SRPL hook (srpl_sumo.srpl.SRPLAugmenter implements it)."""
+    """The SRPL hook (srpl_sumo.srpl.SRPLAugmenter implements it).
+
+    `rollout_probs()` is optional: a picklable function raw (B, obs_dim) float32 -> (B, extra_dim)
+    probabilities of the current target model, run inside the workers. Without it the augmenter itself is
+    sent to the workers and `augment` is called there.
+    """
 
     extra_dim: int
 
@@ -48,83 +66,31 @@ def policy_input(raw_obs: np.ndarray, normalizer: RunningNormalizer, augmenter: 
     return torch.cat([norm, p.detach().to(norm.device, torch.float32)], -1)
 
 
-@dataclass
-class EpochStats:
-    """Completed-episode statistics of one collection round."""
+class _AugmenterProbs:
+    """Fallback S2C function for augmenters without `rollout_probs`: the augmenter's own `augment`."""
 
-    returns: list[float] = field(default_factory=list)
-    costs: list[float] = field(default_factory=list)
-    lengths: list[int] = field(default_factory=list)
-    env_metrics: dict[str, list[float]] = field(default_factory=dict)
+    def __init__(self, augmenter: Augmenter) -> None:
+        self.augmenter = augmenter
 
-    def summary(self) -> dict[str, float]:
-        out = {"charts/episodes": float(len(self.returns))}
-        if self.returns:
-            out["charts/episode_return"] = float(np.mean(self.returns))
-            out["costs/episode_cost"] = float(np.mean(self.costs))
-            out["charts/episode_length"] = float(np.mean(self.lengths))
-        for key, vals in sorted(self.env_metrics.items()):
-            if key not in ("reward", "cost", "length") and vals:
-                out[f"charts/episode_{key}"] = float(np.mean(vals))
-        return out
-
-
-def _masked(info: dict, key: str, n: int) -> tuple[np.ndarray, np.ndarray] | None:
-    if key not in info:
-        return None
-    mask = np.asarray(info.get(f"_{key}", np.ones(n, dtype=bool)), dtype=bool)
-    return np.asarray(info[key]), mask
-
-
-def step_costs(infos: dict, done: np.ndarray, env_id: str) -> np.ndarray:
-    """Per-env cost of this step; for envs that just ended it sits in final_info (same-step autoreset)."""
-    n = done.shape[0]
-    cost = np.zeros(n, dtype=np.float64)
-    have = np.zeros(n, dtype=bool)
-    live = _masked(infos, "cost", n)
-    if live is not None:
-        vals, mask = live
-        mask = mask & ~done
-        cost[mask] = vals[mask]
-        have |= mask
-    if done.any():
-        final = _masked(infos.get("final_info", {}), "cost", n)
-        if final is not None:
-            vals, mask = final
-            mask = mask & done
-            cost[mask] = vals[mask]
-            have |= mask
-    if not have.all():
-        raise ValueError(f"{env_id}: info['cost'] missing for env(s) {np.flatnonzero(~have).tolist()}: "
-                         "constrained learners need a per-step cost in info")
-    return cost
-
-
-def _episode_metrics(infos: dict, i: int) -> dict[str, float]:
-    final = infos.get("final_info", {})
-    ep = final.get("episode")
-    if not isinstance(ep, dict) or not np.asarray(final.get("_episode", np.ones(i + 1, bool)))[i]:
-        return {}
-    out = {}
-    for key, vals in ep.items():
-        if key.startswith("_"):
-            continue
-        try:
-            mask = ep.get(f"_{key}")
-            if mask is not None and not np.asarray(mask)[i]:
-                continue
-            out[key] = float(np.asarray(vals)[i])
-        except (TypeError, ValueError, IndexError):
-            continue
-    return out
+    def __call__(self, raw: np.ndarray) -> np.ndarray:
+        x = torch.from_numpy(np.ascontiguousarray(raw, dtype=np.float32))
+        with torch.no_grad():
+            p = self.augmenter.augment(x)[..., x.shape[-1]:]
+        return p.detach().cpu().numpy().astype(np.float32, copy=False)
 
 
 class RolloutPolicy:
-    """The learner's actor and critics frozen in numpy for one epoch of collection (they change only in the
-    update). Actions are mean + std * noise, the epoch's noise drawn at once from torch's global RNG (which
-    the checkpoint saves); the cost critic is skipped for unconstrained learners (its values are never used)."""
+    """The learner's actor and critics, the normaliser and the S2C target, frozen in numpy for one epoch.
 
-    def __init__(self, learner: Learner) -> None:
+    Picklable (sent to the workers once per epoch). Actions are mean + std * noise with the noise given by
+    the caller (the trainer draws it from torch's global RNG, which the checkpoint saves). The normaliser
+    copy keeps updating on every observation of its segment, as an online normaliser does; the trainer's
+    own normaliser absorbs all segments afterwards. The cost critic is skipped for unconstrained learners
+    (its values are never used).
+    """
+
+    def __init__(self, learner: Learner, normalizer: RunningNormalizer,
+                 s2c_probs: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.mean = NumpyMLP(learner.actor.mean)
         self.in_dim = self.mean.layers[0][0].shape[0]
         log_std = learner.actor.log_std.detach().cpu().numpy()
@@ -132,6 +98,16 @@ class RolloutPolicy:
         self._logp_const = float(-(log_std.astype(np.float64) + 0.5 * math.log(2.0 * math.pi)).sum())
         self.reward_value = NumpyMLP(learner.reward_critic.net)
         self.cost_value = NumpyMLP(learner.cost_critic.net) if learner.uses_cost else None
+        self.normalizer = copy.deepcopy(normalizer)
+        self.s2c_probs = s2c_probs
+
+    def inputs(self, raw_obs: np.ndarray) -> np.ndarray:
+        """Network inputs (B, in_dim) float32 for raw observations (B, obs_dim)."""
+        norm = self.normalizer(raw_obs)
+        if self.s2c_probs is None:
+            return norm
+        p = self.s2c_probs(np.asarray(raw_obs, dtype=np.float32))
+        return np.concatenate([norm, np.asarray(p, dtype=np.float32)], -1)
 
     def sample(self, inp: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Actions (B, act_dim) float32, unclipped, from standard-normal `noise` (B, act_dim), and their joint
@@ -147,100 +123,197 @@ class RolloutPolicy:
         return v_r, v_c
 
 
-class Collector:
-    """Steps `envs` with the learner's actor; keeps each env's running episode (and raw observations for SRPL)."""
+@dataclass
+class Episode:
+    """A finished episode inside a segment: steps [start, end) of the segment's arrays."""
 
-    def __init__(self, envs: gym.vector.VectorEnv, learner: Learner, normalizer: RunningNormalizer,
-                 augmenter: Augmenter | None, env_id: str, jc_window: int, device: str | torch.device,
+    start: int
+    end: int
+    reward: float
+    cost: float
+    truncated: bool
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Segment:
+    """One env's share of an epoch: per-step arrays of length T plus what GAE needs after the last step."""
+
+    inputs: np.ndarray
+    raw_obs: np.ndarray
+    act: np.ndarray
+    logp: np.ndarray
+    reward: np.ndarray
+    cost: np.ndarray
+    value_r: np.ndarray
+    value_c: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    final_value_r: np.ndarray
+    final_value_c: np.ndarray
+    last_value_r: float
+    last_value_c: float
+    episodes: list[Episode]
+    seed: int
+
+
+@dataclass(frozen=True)
+class SegmentJob:
+    """What a worker needs for one epoch: the frozen policy, the reset seed and the action noise (T, act_dim)."""
+
+    policy: RolloutPolicy
+    seed: int
+    noise: np.ndarray
+    act_low: np.ndarray
+    act_high: np.ndarray
+    env_id: str
+
+
+def _numeric_metrics(episode: Any) -> dict[str, float]:
+    if not isinstance(episode, dict):
+        return {}
+    out = {}
+    for key, val in episode.items():
+        if isinstance(val, (bool, int, float, np.bool_, np.integer, np.floating)) and not key.startswith("_"):
+            out[key] = float(val)
+    return out
+
+
+def _step_cost(info: dict, env_id: str, t: int) -> float:
+    try:
+        return float(info["cost"])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"{env_id}: info['cost'] missing or not a number at segment step {t}: "
+                         "constrained learners need a per-step cost in info") from None
+
+
+def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
+    """Step `env` for len(job.noise) steps from `env.reset(seed)`, resetting it whenever an episode ends.
+
+    Runs in the env's worker (an `EnvWorkers` job function). Bootstrapping data for GAE: V(final obs) after
+    a truncation, V(obs after the last step) for the episode cut by the segment's end.
+    """
+    policy = copy.copy(job.policy)  # shares the frozen weights; the normaliser copy is this segment's own
+    policy.normalizer = copy.deepcopy(job.policy.normalizer)
+    steps, act_dim = job.noise.shape
+    seed = job.seed + RETRY_SEED_OFFSET * attempt
+    obs, _ = env.reset(seed=seed)
+    raw_obs = np.zeros((steps,) + np.shape(obs), dtype=np.float32)
+    inputs = np.zeros((steps, policy.in_dim), dtype=np.float32)
+    act = np.zeros((steps, act_dim), dtype=np.float32)
+    logp = np.zeros(steps, dtype=np.float64)
+    reward, cost = np.zeros(steps), np.zeros(steps)
+    value_r, value_c = np.zeros(steps), np.zeros(steps)
+    terminated, truncated = np.zeros(steps, dtype=bool), np.zeros(steps, dtype=bool)
+    final_value_r, final_value_c = np.zeros(steps), np.zeros(steps)
+    episodes: list[Episode] = []
+    start = 0
+    norm = policy.normalizer
+    for t in range(steps):
+        raw = np.asarray(obs, dtype=np.float32)[None]
+        raw_obs[t] = raw[0]
+        norm.update(raw)
+        inp = policy.inputs(raw)
+        a, lp = policy.sample(inp, job.noise[t:t + 1])
+        v_r, v_c = policy.values(inp)
+        inputs[t], act[t], logp[t], value_r[t], value_c[t] = inp[0], a[0], lp[0], v_r[0], v_c[0]
+        obs, r, term, trunc, info = env.step(np.clip(a[0], job.act_low, job.act_high))
+        term = bool(term)
+        trunc = bool(trunc) and not term
+        reward[t], cost[t] = float(r), _step_cost(info, job.env_id, t)
+        terminated[t], truncated[t] = term, trunc
+        if trunc:
+            f_r, f_c = policy.values(policy.inputs(np.asarray(obs, dtype=np.float32)[None]))
+            final_value_r[t], final_value_c[t] = f_r[0], f_c[0]
+        if term or trunc:
+            episodes.append(Episode(start, t + 1, float(reward[start:t + 1].sum()), float(cost[start:t + 1].sum()),
+                                    trunc, _numeric_metrics(info.get("episode"))))
+            start = t + 1
+            obs, _ = env.reset()
+    last_r, last_c = policy.values(policy.inputs(np.asarray(obs, dtype=np.float32)[None]))
+    return Segment(inputs, raw_obs, act, logp.astype(np.float32), reward, cost, value_r, value_c, terminated,
+                   truncated, final_value_r, final_value_c, float(last_r[0]), float(last_c[0]), episodes, seed)
+
+
+@dataclass
+class EpochStats:
+    """Completed-episode statistics of one collection round."""
+
+    returns: list[float] = field(default_factory=list)
+    costs: list[float] = field(default_factory=list)
+    lengths: list[int] = field(default_factory=list)
+    env_metrics: dict[str, list[float]] = field(default_factory=dict)
+    worker_restarts: int = 0
+
+    def summary(self) -> dict[str, float]:
+        out = {"charts/episodes": float(len(self.returns)), "workers/restarts": float(self.worker_restarts)}
+        if self.returns:
+            out["charts/episode_return"] = float(np.mean(self.returns))
+            out["costs/episode_cost"] = float(np.mean(self.costs))
+            out["charts/episode_length"] = float(np.mean(self.lengths))
+        for key, vals in sorted(self.env_metrics.items()):
+            if key not in ("reward", "cost", "length") and vals:
+                out[f"charts/episode_{key}"] = float(np.mean(vals))
+        return out
+
+
+class Collector:
+    """Runs one segment per env through `workers` (an `srpl_sumo.env.EnvWorkers`) and merges them."""
+
+    def __init__(self, workers: Any, learner: Learner, normalizer: RunningNormalizer,
+                 augmenter: Augmenter | None, env_id: str, jc_window: int,
                  gamma: float = 0.99, lam: float = 0.95, lam_c: float = 0.95) -> None:
-        if envs.metadata.get("autoreset_mode") not in (gym.vector.AutoresetMode.SAME_STEP, "SameStep"):
-            raise ValueError(f"{env_id}: the vector env must use autoreset_mode=SAME_STEP (final obs/info in "
-                             f"info['final_obs'/'final_info']), got {envs.metadata.get('autoreset_mode')!r}")
-        self.envs, self.learner, self.normalizer, self.augmenter = envs, learner, normalizer, augmenter
+        self.workers, self.learner, self.normalizer, self.augmenter = workers, learner, normalizer, augmenter
         self.env_id = env_id
         self.gamma, self.lam, self.lam_c = gamma, lam, lam_c
-        self.device = torch.device(device)
-        self.n = envs.num_envs
-        space = envs.single_action_space
+        self.n = workers.num_envs
+        space = workers.single_action_space
         self.act_low = np.asarray(space.low, dtype=np.float32)
         self.act_high = np.asarray(space.high, dtype=np.float32)
         self.recent_costs: deque[float] = deque(maxlen=jc_window)
-        self.obs: np.ndarray | None = None
 
     @property
     def jc(self) -> float:
         """Mean cost of the last `jc_window` completed episodes (0 before any completes)."""
         return float(np.mean(self.recent_costs)) if self.recent_costs else 0.0
 
-    def reset(self, seed: int) -> None:
-        obs, _ = self.envs.reset(seed=seed)
-        self.obs = np.asarray(obs, dtype=np.float32)
-        self._ret = np.zeros(self.n)
-        self._cost = np.zeros(self.n)
-        self._len = np.zeros(self.n, dtype=np.int64)
-        self._raw: list[list[np.ndarray]] = [[] for _ in range(self.n)]
-        self._costs: list[list[float]] = [[] for _ in range(self.n)]
+    def rollout_policy(self) -> RolloutPolicy:
+        aug = self.augmenter
+        probs = None
+        if aug is not None:
+            probs = aug.rollout_probs() if hasattr(aug, "rollout_probs") else _AugmenterProbs(aug)
+        return RolloutPolicy(self.learner, self.normalizer, probs)
 
-    def policy_inputs(self, raw_obs: np.ndarray) -> np.ndarray:
-        """`policy_input` in numpy (float32): the rollout's hot path, no tensors except the augmenter's call."""
-        norm = self.normalizer(raw_obs)
-        if self.augmenter is None:
-            return norm
-        raw = torch.from_numpy(np.ascontiguousarray(raw_obs, dtype=np.float32))
-        with torch.no_grad():
-            p = self.augmenter.augment(raw)[..., raw.shape[-1]:]
-        return np.concatenate([norm, p.detach().cpu().numpy().astype(np.float32, copy=False)], -1)
-
-    def collect(self, steps_per_env: int) -> tuple[RolloutBuffer, EpochStats]:
-        if self.obs is None:
-            raise RuntimeError("Collector.reset(seed) must come before collect()")
-        policy = RolloutPolicy(self.learner)
-        buf = RolloutBuffer(steps_per_env, self.n, policy.in_dim, self.act_low.shape[0])
-        stats = EpochStats()
+    def collect(self, steps_per_env: int, seed: int) -> tuple[RolloutBuffer, EpochStats]:
+        """One epoch: env i resets with `seed + i` and collects `steps_per_env` steps."""
+        policy = self.rollout_policy()
         noise = torch.randn((steps_per_env, self.n, self.act_low.shape[0]), dtype=torch.float32).numpy()
-        for t in range(steps_per_env):
-            raw = self.obs
-            self.normalizer.update(raw)
-            inp = self.policy_inputs(raw)
-            act, logp = policy.sample(inp, noise[t])
-            v_r, v_c = policy.values(inp)
-            next_obs, reward, terminated, truncated, infos = self.envs.step(np.clip(act, self.act_low, self.act_high))
-            terminated = np.asarray(terminated, dtype=bool)
-            truncated = np.asarray(truncated, dtype=bool) & ~terminated
-            done = terminated | truncated
-            reward = np.asarray(reward, dtype=np.float64)
-            cost = step_costs(infos, done, self.env_id)
-            final_v_r = np.zeros(self.n)
-            final_v_c = np.zeros(self.n)
-            if truncated.any():
-                idx = np.flatnonzero(truncated)
-                final_obs = np.stack([np.asarray(infos["final_obs"][i], dtype=np.float32) for i in idx])
-                final_v_r[idx], final_v_c[idx] = policy.values(self.policy_inputs(final_obs))
-            buf.add(inp, act, logp, reward, cost, v_r, v_c, terminated, truncated, final_v_r, final_v_c)
-            self._track(raw, reward, cost, done, truncated, infos, stats)
-            self.obs = np.asarray(next_obs, dtype=np.float32)
-        last_r, last_c = policy.values(self.policy_inputs(self.obs))
-        buf.finish(last_r, last_c, self.gamma, self.lam, self.lam_c)
+        jobs = [SegmentJob(policy, seed + i, np.ascontiguousarray(noise[:, i]), self.act_low, self.act_high,
+                           self.env_id) for i in range(self.n)]
+        restarts = self.workers.restarts
+        segments: list[Segment] = self.workers.run(collect_segment, jobs)
+        stats = EpochStats(worker_restarts=self.workers.restarts - restarts)
+        buf = RolloutBuffer(steps_per_env, self.n, policy.in_dim, self.act_low.shape[0])
+        for i, seg in enumerate(segments):
+            buf.obs[:, i], buf.act[:, i], buf.logp[:, i] = seg.inputs, seg.act, seg.logp
+            buf.reward[:, i], buf.cost[:, i] = seg.reward, seg.cost
+            buf.value_r[:, i], buf.value_c[:, i] = seg.value_r, seg.value_c
+            buf.terminated[:, i], buf.truncated[:, i] = seg.terminated, seg.truncated
+            buf.final_value_r[:, i], buf.final_value_c[:, i] = seg.final_value_r, seg.final_value_c
+            self.normalizer.update(seg.raw_obs)
+            for ep in seg.episodes:
+                self._finished(ep, seg, stats)
+        buf.t = steps_per_env
+        buf.finish(np.array([s.last_value_r for s in segments]), np.array([s.last_value_c for s in segments]),
+                   self.gamma, self.lam, self.lam_c)
         return buf, stats
 
-    def _track(self, raw: np.ndarray, reward: np.ndarray, cost: np.ndarray, done: np.ndarray,
-               truncated: np.ndarray, infos: dict[str, Any], stats: EpochStats) -> None:
-        self._ret += reward
-        self._cost += cost
-        self._len += 1
+    def _finished(self, ep: Episode, seg: Segment, stats: EpochStats) -> None:
+        stats.returns.append(ep.reward)
+        stats.costs.append(ep.cost)
+        stats.lengths.append(ep.end - ep.start)
+        for key, val in ep.metrics.items():
+            stats.env_metrics.setdefault(key, []).append(val)
+        self.recent_costs.append(ep.cost)
         if self.augmenter is not None:
-            for i in range(self.n):
-                self._raw[i].append(raw[i].copy())
-                self._costs[i].append(float(cost[i]))
-        for i in np.flatnonzero(done):
-            stats.returns.append(float(self._ret[i]))
-            stats.costs.append(float(self._cost[i]))
-            stats.lengths.append(int(self._len[i]))
-            for key, val in _episode_metrics(infos, i).items():
-                stats.env_metrics.setdefault(key, []).append(val)
-            self.recent_costs.append(float(self._cost[i]))
-            if self.augmenter is not None:
-                self.augmenter.add_episode(np.stack(self._raw[i]), np.asarray(self._costs[i]), bool(truncated[i]))
-                self._raw[i], self._costs[i] = [], []
-            self._ret[i] = self._cost[i] = 0.0
-            self._len[i] = 0
+            self.augmenter.add_episode(seg.raw_obs[ep.start:ep.end], seg.cost[ep.start:ep.end], ep.truncated)

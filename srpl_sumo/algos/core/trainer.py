@@ -10,7 +10,7 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import torch
@@ -23,28 +23,28 @@ from .learner import Learner
 from .normalize import IdentityNormalizer, RunningNormalizer
 from .rollout import Augmenter, Collector
 
+if TYPE_CHECKING:
+    from srpl_sumo.env.workers import EnvWorkers
+
 CHECKPOINT_FORMAT = 1
 _RESUMABLE_CHANGES = ("total_steps", "device", "torch_threads")
 
 
-def make_vector_envs(config: TrainConfig) -> gym.vector.VectorEnv:
-    """Sync vector env for one worker, async (one subprocess each) for more; same-step autoreset.
+def make_workers(config: TrainConfig) -> EnvWorkers:
+    """One env per worker process (`num_workers` > 1), or the envs in this process (`num_workers` == 1).
 
-    The driving env goes through `srpl_sumo.env.make_vector_env` (restarts crashed workers) when present.
+    Each worker collects its whole rollout segment per epoch on its own (`EnvWorkers`); the driving env is
+    built directly, any other env through `gymnasium.make(config.env_id)`.
     """
-    asynchronous = config.num_workers > 1
+    from srpl_sumo.env.workers import EnvWorkers
+
     if config.env_id == DRIVING_ENV_ID:
-        try:
-            from srpl_sumo.env import make_vector_env
-        except ImportError:
-            make_vector_env = None
-        if make_vector_env is not None:
-            return make_vector_env(dict(config.env_kwargs), config.num_envs, config.seed, asynchronous)
-    fns = [functools.partial(_make_env, config.env_id, dict(config.env_kwargs)) for _ in range(config.num_envs)]
-    mode = gym.vector.AutoresetMode.SAME_STEP
-    if asynchronous:
-        return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode)
-    return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
+        from srpl_sumo.env.vector import env_factory
+
+        fns = [env_factory(dict(config.env_kwargs)) for _ in range(config.num_envs)]
+    else:
+        fns = [functools.partial(_make_env, config.env_id, dict(config.env_kwargs)) for _ in range(config.num_envs)]
+    return EnvWorkers(fns, in_process=config.num_workers == 1)
 
 
 def _make_env(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
@@ -158,8 +158,8 @@ class Trainer:
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
         torch.manual_seed(config.seed)
-        self.envs = make_vector_envs(config)
-        obs_space, act_space = self.envs.single_observation_space, self.envs.single_action_space
+        self.workers = make_workers(config)
+        obs_space, act_space = self.workers.single_observation_space, self.workers.single_action_space
         if len(obs_space.shape) != 1 or len(act_space.shape) != 1:
             raise ValueError(f"{config.env_id}: observation and action spaces must be flat Boxes, got "
                              f"{obs_space} and {act_space}")
@@ -172,8 +172,8 @@ class Trainer:
         self.extra_dim = augmenter.extra_dim if augmenter is not None else 0
         self.learner = make_learner(config, self.obs_dim + self.extra_dim, self.act_dim)
         self.normalizer = RunningNormalizer(self.obs_dim) if config.obs_normalize else IdentityNormalizer(self.obs_dim)
-        self.collector = Collector(self.envs, self.learner, self.normalizer, augmenter, config.env_id,
-                                   config.jc_window, config.device, config.gamma, config.lam, config.lam_c)
+        self.collector = Collector(self.workers, self.learner, self.normalizer, augmenter, config.env_id,
+                                   config.jc_window, config.gamma, config.lam, config.lam_c)
         self.epoch = 0
         self.env_steps = 0
         self.rows: list[dict[str, Any]] = []
@@ -249,13 +249,12 @@ class Trainer:
             bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
                        desc=f"{cfg.label} seed {cfg.seed}", dynamic_ncols=True)
         try:
-            n = self.envs.num_envs
+            n = self.workers.num_envs
             while self.env_steps < cfg.total_steps:
                 steps = min(cfg.steps_per_epoch, cfg.total_steps - self.env_steps)
                 per_env = max(1, math.ceil(steps / n))
                 t0 = time.perf_counter()
-                self.collector.reset(seed=epoch_seed(cfg.seed, self.epoch))
-                buf, stats = self.collector.collect(per_env)
+                buf, stats = self.collector.collect(per_env, seed=epoch_seed(cfg.seed, self.epoch))
                 t1 = time.perf_counter()
                 s2c = self.augmenter.update() if self.augmenter is not None else {}
                 t2 = time.perf_counter()
@@ -293,7 +292,7 @@ class Trainer:
                 bar.close()
             if writer is not None:
                 writer.close()
-            self.envs.close()
+            self.workers.close()
         return self.run_dir
 
 
