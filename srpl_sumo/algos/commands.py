@@ -23,7 +23,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=3_840_000, help="total env steps over all workers")
     p.add_argument("--steps-per-epoch", type=int, default=20_000)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=1,
+                   help="env worker processes, each collecting its share of every epoch on its own")
+    p.add_argument("--torch-threads", type=int, default=1,
+                   help="torch threads of the update (0: torch's default); 2 helps a lone run on 2 cores")
     p.add_argument("--device", default="cpu")
     p.add_argument("--cost-limit", type=float, default=None,
                    help=f"constraint d per episode (default: {DRIVING_COST_LIMIT} for driving, 2.5 for the toy env)")
@@ -56,7 +59,8 @@ def _train(args: argparse.Namespace) -> int:
     try:
         config = TrainConfig(algo=args.algo, env_id=args.env_id, env_kwargs=env_kwargs, total_steps=args.steps,
                              steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, seed=args.seed,
-                             device=args.device, cost_limit=cost_limit, srpl=args.srpl, **kwargs)
+                             device=args.device, cost_limit=cost_limit, srpl=args.srpl,
+                             torch_threads=args.torch_threads, **kwargs)
         run_dir = train(config, args.out, progress=not args.no_progress)
     except (ValueError, FileNotFoundError, ImportError) as e:
         print(f"srpl-sumo train: {e}", file=sys.stderr)

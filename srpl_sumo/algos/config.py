@@ -193,17 +193,20 @@ class TrainConfig:
     steps_per_epoch: int = 20_000
     """Environment steps per epoch over all workers; the last epoch may be shorter."""
     num_workers: int = 1
-    """Worker processes (1: all envs in-process, synchronous; > 1: one subprocess per env)."""
+    """Worker processes (1: all envs in this process, one after the other; > 1: one subprocess per env, each
+    collecting its whole segment of every epoch on its own)."""
     num_envs: int | None = None
-    """Environment copies stepped together (None: num_workers); with num_workers > 1 it must equal it."""
+    """Environment copies, each collecting steps_per_epoch / num_envs steps per epoch (None: num_workers); with
+    num_workers > 1 it must equal it."""
     seed: int = 0
     """Seeds torch, the environments (seed + i for worker i) and minibatch shuffling."""
     device: str = "cpu"
     """Torch device of the networks ("cpu" or "cuda"); environments always run on CPU."""
     torch_threads: int = 1
-    """Intra-op threads of torch in the trainer process (0: torch's default). One is fastest on small CPUs:
-    batches are small, env workers need the other cores, and spinning OpenMP threads on a busy 2-core machine
-    made updates ~15x slower in bench_train."""
+    """Intra-op threads of torch in the trainer process (0: torch's default). One by default: the harness runs
+    one training cell per core. For a lone run the env workers sit idle during the update, and two threads
+    on the 2-core machine took end-to-end steps/s from 702 to 778 (PPOLag) and 611 to 726 (CPO) with two
+    workers (benchmarks/bench_train.py); with one in-process worker they did not help PPOLag (400 vs 344)."""
     hidden_sizes: tuple[int, ...] = (512, 256, 128)
     """Hidden widths of actor and both critics (study: [512, 256, 128])."""
     activation: str = "tanh"
