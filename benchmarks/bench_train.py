@@ -8,7 +8,7 @@ batch of driving data.
 
 Each worker collects its whole segment of the epoch on its own (`EnvWorkers`); the trainer only waits, then
 updates. The PPO family stops its passes over the epoch early on KL, so update time varies with the data:
-the number of passes is printed. Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
+the mean number of passes is printed, and each run counts epochs 2..N together (epoch 1 pays start-up). Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -46,29 +46,36 @@ def raw_env_sps(args, workers: int, repeat: int) -> float:
 
 
 def end_to_end(args, workers: int, threads: int, algo: str) -> dict[str, float]:
-    """Epoch 2 of a real training run (envs, nets, SUMO nets warm): end-to-end and collection-only steps/s,
-    update seconds and passes."""
+    """Epochs 2..N of a real training run (epoch 1 pays imports, SUMO starts and scenario preparation):
+    end-to-end and collection-only steps/s, update seconds per epoch and passes per epoch, over those epochs."""
     from srpl_sumo.algos import TrainConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=2 * args.epoch_steps,
+        cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=args.epochs * args.epoch_steps,
                           steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0,
                           srpl=args.srpl, torch_threads=threads)
         run = train(cfg, Path(tmp) / "run", progress=False)
-        last = _last_row(run / "timing.csv")
-        passes = _last_row(run / "progress.csv").get("charts/update_passes", float("nan"))
-        return {"e2e": last["time/steps_per_s"], "collect": args.epoch_steps / last["time/collect_s"],
-                "update_s": last["time/update_s"] + last["time/s2c_s"], "passes": passes}
+        timing = _rows(run / "timing.csv")[1:]
+        progress = _rows(run / "progress.csv")[1:]
+    collect = sum(r["time/collect_s"] for r in timing)
+    update = sum(r["time/update_s"] + r["time/s2c_s"] for r in timing)
+    steps = args.epoch_steps * len(timing)
+    passes = [r["charts/update_passes"] for r in progress if "charts/update_passes" in r]
+    return {"e2e": steps / (collect + update), "collect": steps / collect, "update_s": update / len(timing),
+            "passes": statistics.mean(passes) if passes else float("nan")}
 
 
-def _last_row(path: Path) -> dict[str, float]:
+def _rows(path: Path) -> list[dict[str, float]]:
     lines = path.read_text().splitlines()
-    out = {}
-    for k, v in zip(lines[0].split(","), lines[-1].split(",")):
-        try:
-            out[k] = float(v)
-        except ValueError:
-            pass
+    out = []
+    for line in lines[1:]:
+        row = {}
+        for k, v in zip(lines[0].split(","), line.split(",")):
+            try:
+                row[k] = float(v)
+            except ValueError:
+                pass
+        out.append(row)
     return out
 
 
@@ -109,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenarios", nargs="+", type=Path, default=[DEFAULT_SCENARIOS])
     p.add_argument("--epoch-steps", type=int, default=4096, help="env steps per epoch for the end-to-end runs")
+    p.add_argument("--epochs", type=int, default=4, help="epochs per end-to-end run; the first is not counted")
     p.add_argument("--update-batch", type=int, default=2048, help="samples in the batch of the update timings")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--algo", default="ppo_lag", help="algorithm of the end-to-end runs")
@@ -128,11 +136,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_train: scenarios not found: {', '.join(map(str, missing))}", file=sys.stderr)
         return 2
 
-    print(f"## end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, epoch {args.epoch_steps} steps, "
+    print(f"## end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, epochs 2-{args.epochs} of "
+          f"{args.epoch_steps} steps, "
           f"hidden [512, 256, 128], device {args.device}, median of {args.repeats}; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     print("| workers | torch threads | raw env steps/s | collection steps/s | ratio collect/raw | update s/epoch "
-          "| update passes | end-to-end steps/s | ratio e2e/raw | target 500 |")
+          "| update passes/epoch | end-to-end steps/s | ratio e2e/raw | target 500 |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for workers in (1, 2):
         raw = statistics.median(raw_env_sps(args, workers, r) for r in range(args.repeats))
@@ -141,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
             med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
             e2e = med["e2e"]
             print(f"| {workers} | {threads} | {raw:.0f} | {med['collect']:.0f} | {med['collect'] / raw:.2f} "
-                  f"| {med['update_s']:.2f} | {med['passes']:.0f} | {e2e:.0f} | {e2e / raw:.2f} "
+                  f"| {med['update_s']:.2f} | {med['passes']:.1f} | {e2e:.0f} | {e2e / raw:.2f} "
                   f"| {'met' if e2e >= 500 else 'not met'} |", flush=True)
     if not args.skip_update:
         times = update_times(args)

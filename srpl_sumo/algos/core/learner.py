@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from .buffer import RolloutBatch, minibatches
-from .networks import Critic, GaussianActor
+from .networks import Critic, GaussianActor, adam
 
 
 class Learner:
@@ -32,9 +32,9 @@ class Learner:
         self.actor = GaussianActor(obs_dim, act_dim, hidden, activation).to(self.device)
         self.reward_critic = Critic(obs_dim, hidden, activation).to(self.device)
         self.cost_critic = Critic(obs_dim, hidden, activation).to(self.device)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=algo.actor_lr)
-        self.reward_critic_optimizer = torch.optim.Adam(self.reward_critic.parameters(), lr=algo.critic_lr)
-        self.cost_critic_optimizer = torch.optim.Adam(self.cost_critic.parameters(), lr=algo.critic_lr)
+        self.actor_optimizer = adam(self.actor.parameters(), algo.actor_lr)
+        self.reward_critic_optimizer = adam(self.reward_critic.parameters(), algo.critic_lr)
+        self.cost_critic_optimizer = adam(self.cost_critic.parameters(), algo.critic_lr)
         self.jc = 0.0
 
     # --- hooks ------------------------------------------------------------------------------------------

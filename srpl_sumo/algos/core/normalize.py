@@ -22,8 +22,11 @@ class RunningNormalizer:
         n = batch.shape[0]
         if n == 0:
             return
-        b_mean = batch.mean(0)
-        b_var = batch.var(0)
+        if n == 1:  # one observation per rollout step: the same arithmetic without the reductions
+            b_mean, b_var = batch[0], 0.0
+        else:
+            b_mean = batch.mean(0)
+            b_var = batch.var(0)
         total = self.count + n
         delta = b_mean - self.mean
         m2 = self.var * self.count + b_var * n + delta ** 2 * self.count * n / total

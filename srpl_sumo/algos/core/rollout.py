@@ -203,9 +203,8 @@ def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
     act = np.zeros((steps, act_dim), dtype=np.float32)
     logp = np.zeros(steps, dtype=np.float64)
     reward, cost = np.zeros(steps), np.zeros(steps)
-    value_r, value_c = np.zeros(steps), np.zeros(steps)
     terminated, truncated = np.zeros(steps, dtype=bool), np.zeros(steps, dtype=bool)
-    final_value_r, final_value_c = np.zeros(steps), np.zeros(steps)
+    final_inputs: list[np.ndarray] = []
     episodes: list[Episode] = []
     start = 0
     norm = policy.normalizer
@@ -215,24 +214,29 @@ def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
         norm.update(raw)
         inp = policy.inputs(raw)
         a, lp = policy.sample(inp, job.noise[t:t + 1])
-        v_r, v_c = policy.values(inp)
-        inputs[t], act[t], logp[t], value_r[t], value_c[t] = inp[0], a[0], lp[0], v_r[0], v_c[0]
+        inputs[t], act[t], logp[t] = inp[0], a[0], lp[0]
         obs, r, term, trunc, info = env.step(np.clip(a[0], job.act_low, job.act_high))
         term = bool(term)
         trunc = bool(trunc) and not term
         reward[t], cost[t] = float(r), _step_cost(info, job.env_id, t)
         terminated[t], truncated[t] = term, trunc
         if trunc:
-            f_r, f_c = policy.values(policy.inputs(np.asarray(obs, dtype=np.float32)[None]))
-            final_value_r[t], final_value_c[t] = f_r[0], f_c[0]
+            final_inputs.append(policy.inputs(np.asarray(obs, dtype=np.float32)[None])[0])
         if term or trunc:
             episodes.append(Episode(start, t + 1, float(reward[start:t + 1].sum()), float(cost[start:t + 1].sum()),
                                     trunc, _numeric_metrics(info.get("episode"))))
             start = t + 1
             obs, _ = env.reset()
-    last_r, last_c = policy.values(policy.inputs(np.asarray(obs, dtype=np.float32)[None]))
-    return Segment(inputs, raw_obs, act, logp.astype(np.float32), reward, cost, value_r, value_c, terminated,
-                   truncated, final_value_r, final_value_c, float(last_r[0]), float(last_c[0]), episodes, seed)
+    # the critics are not needed to act: evaluate them once over the segment (a matrix product instead of
+    # one matrix-vector product per step), then on the truncations' final obs and the obs after the last step
+    tail = np.stack(final_inputs + [policy.inputs(np.asarray(obs, dtype=np.float32)[None])[0]])
+    value_r, value_c = policy.values(np.concatenate([inputs, tail]))
+    final_value_r, final_value_c = np.zeros(steps), np.zeros(steps)
+    cut = np.flatnonzero(truncated)
+    final_value_r[cut], final_value_c[cut] = value_r[steps:-1], value_c[steps:-1]
+    return Segment(inputs, raw_obs, act, logp.astype(np.float32), reward, cost, value_r[:steps], value_c[:steps],
+                   terminated, truncated, final_value_r, final_value_c, float(value_r[-1]), float(value_c[-1]),
+                   episodes, seed)
 
 
 @dataclass
