@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -25,8 +26,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1,
                    help="env worker processes, each collecting its share of every epoch on its own")
-    p.add_argument("--torch-threads", type=int, default=1,
-                   help="torch threads of the update (0: torch's default); 2 helps a lone run on 2 cores")
+    p.add_argument("--torch-threads", type=int, default=None,
+                   help="torch threads of the update (default: 2 where there are 2+ cores; 0: torch's default)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--cost-limit", type=float, default=None,
                    help=f"constraint d per episode (default: {DRIVING_COST_LIMIT} for driving, 2.5 for the toy env)")
@@ -34,6 +35,15 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, help="run directory")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_train)
+
+
+def _torch_threads(requested: int | None) -> int:
+    """A lone training run: the env workers idle during the update, so two threads take the update faster
+    (measured on 2 cores, bench_train: PPOLag 707 -> 758 and CPO 495 -> 567 end-to-end steps/s with two
+    workers). Beyond two, minibatches of 64 gain little. The harness, one cell per core, keeps one."""
+    if requested is not None:
+        return requested
+    return min(2, os.cpu_count() or 1)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -60,7 +70,7 @@ def _train(args: argparse.Namespace) -> int:
         config = TrainConfig(algo=args.algo, env_id=args.env_id, env_kwargs=env_kwargs, total_steps=args.steps,
                              steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, seed=args.seed,
                              device=args.device, cost_limit=cost_limit, srpl=args.srpl,
-                             torch_threads=args.torch_threads, **kwargs)
+                             torch_threads=_torch_threads(args.torch_threads), **kwargs)
         run_dir = train(config, args.out, progress=not args.no_progress)
     except (ValueError, FileNotFoundError, ImportError) as e:
         print(f"srpl-sumo train: {e}", file=sys.stderr)

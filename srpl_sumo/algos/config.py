@@ -203,10 +203,10 @@ class TrainConfig:
     device: str = "cpu"
     """Torch device of the networks ("cpu" or "cuda"); environments always run on CPU."""
     torch_threads: int = 1
-    """Intra-op threads of torch in the trainer process (0: torch's default). One by default: the harness runs
-    one training cell per core. For a lone run the env workers sit idle during the update, and two threads
-    on the 2-core machine took end-to-end steps/s from 702 to 778 (PPOLag) and 611 to 726 (CPO) with two
-    workers (benchmarks/bench_train.py); with one in-process worker they did not help PPOLag (400 vs 344)."""
+    """Intra-op threads of torch in the trainer process (0: torch's default). One by default, as the harness
+    runs one training cell per core; `srpl-sumo train` takes two where there are two cores. On the 2-core
+    machine two threads took end-to-end steps/s from 707 to 758 (PPOLag) and 495 to 567 (CPO) with two
+    workers, and 357 to 384 and 404 to 483 with one (benchmarks/bench_train.py)."""
     hidden_sizes: tuple[int, ...] = (512, 256, 128)
     """Hidden widths of actor and both critics (study: [512, 256, 128])."""
     activation: str = "tanh"

@@ -18,6 +18,7 @@ from .trust_region import (
 )
 
 __all__ = ["Augmenter", "Collector", "Critic", "CriticBatch", "GaussianActor", "IdentityNormalizer", "Lagrange",
-           "Learner", "PIDLagrange", "RolloutBatch", "RolloutBuffer", "RolloutPolicy", "Segment", "collect_segment", "RunningNormalizer", "backtracking_line_search",
-           "clipped_surrogate_loss", "compute_gae", "conjugate_gradient", "fisher_vector_product", "flat_grad",
-           "flat_params", "mean_kl", "minibatches", "mlp", "policy_input", "ppo_kl", "set_flat_params"]
+           "Learner", "PIDLagrange", "RolloutBatch", "RolloutBuffer", "RolloutPolicy", "RunningNormalizer",
+           "Segment", "backtracking_line_search", "clipped_surrogate_loss", "collect_segment", "compute_gae",
+           "conjugate_gradient", "fisher_vector_product", "flat_grad", "flat_params", "mean_kl", "minibatches",
+           "mlp", "policy_input", "ppo_kl", "set_flat_params"]
