@@ -236,3 +236,25 @@ def test_worker_processes_collect_deterministically(tmp_path):
     rows = _rows(a)
     assert [int(r["env_steps"]) for r in rows] == [200, 400] and float(rows[-1]["workers/restarts"]) == 0.0
     _assert_same_state(load_checkpoint(a / "final.pt")["learner"], load_checkpoint(b / "final.pt")["learner"])
+
+
+def test_srpl_in_worker_processes_matches_in_process_inputs(tmp_path):
+    """With two workers the S2C target runs inside them (numpy): the augmented inputs it gives equal the
+    augmenter's own torch output, and the run reproduces itself."""
+    from srpl_sumo.srpl import S2CConfig
+
+    s2c = S2CConfig(hidden=(16,), batch_size=32, updates_per_epoch=2, min_buffer_size=20, buffer_size=1000,
+                    heldout_size=200, target_update_period=1)
+    cfg = _config(srpl=True, s2c=s2c, num_workers=2, num_envs=2, total_steps=600)
+    runs = [train(cfg, tmp_path / name, progress=False) for name in ("a", "b")]
+    assert (runs[0] / "progress.csv").read_text() == (runs[1] / "progress.csv").read_text()
+    trainer = Trainer(cfg, tmp_path / "c", progress=False)
+    try:
+        buf, _ = trainer.collector.collect(50, seed=0)
+        raw = torch.rand(8, 3)
+        with torch.no_grad():
+            ref = trainer.augmenter.augment(raw)[:, 3:]
+        np.testing.assert_allclose(trainer.augmenter.rollout_probs()(raw.numpy()), ref.numpy(), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(buf.obs[..., 3:].sum(-1), 1.0, rtol=1e-5)
+    finally:
+        trainer.workers.close()
