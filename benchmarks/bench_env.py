@@ -130,10 +130,11 @@ def main() -> int:
     print("| how | policy | 1 worker steps/s | 2 workers steps/s | 2 / 1 |")
     print("|---|---|---|---|---|")
     for how, policy in (("EnvWorkers (a job per worker)", "random"), ("EnvWorkers (a job per worker)", "expert"),
+                        ("EnvWorkers, default BLAS threads", "random_blas"),
                         ("vector env (lockstep)", "random"), ("vector env (lockstep)", "expert")):
         key = ("vec_" if how.startswith("vector") else "jobs_") + policy
         one, two = scaling[f"{key}_one"], scaling[f"{key}_two"]
-        print(f"| {how} | {policy} | {one:.0f} | {two:.0f} | {two / one:.2f} |")
+        print(f"| {how} | {policy.removesuffix('_blas')} | {one:.0f} | {two:.0f} | {two / one:.2f} |")
     return 0
 
 
@@ -141,7 +142,8 @@ def _two_vs_one(args) -> dict:
     """Throughput of 1 and 2 workers, interleaved over repeats (median), two ways.
 
     `jobs_*`: `EnvWorkers`, each worker stepping its own env for a whole job (random actions, or the
-    logged ego), as training collects its segments. `vec_*`: the lockstep vector env (`make_vector_env`):
+    logged ego), as training collects its segments; `random_blas` the same with numpy's default BLAS
+    thread pools in the workers (the baseline of `single_threaded_children`). `vec_*`: the lockstep vector env (`make_vector_env`):
     every step waits for the slowest worker, so one worker's reset stalls the other.
     """
     from srpl_sumo.env import EnvWorkers, env_factory
@@ -150,8 +152,9 @@ def _two_vs_one(args) -> dict:
 
     env_kwargs = {"scenarios": str(SHARED / "womd_scenarionet"), "traffic": "reactive", "cache_root": args.cache_root}
     samples: dict[str, list[float]] = {}
-    pools = {(policy, n): EnvWorkers([env_factory(dict(env_kwargs, config=_config(policy))) for _ in range(n)])
-             for policy in ("random", "expert") for n in (1, 2)}
+    pools = {(policy, n): EnvWorkers([env_factory(dict(env_kwargs, config=_config(policy))) for _ in range(n)],
+                                     single_threaded=policy != "random_blas")
+             for policy in ("random", "expert", "random_blas") for n in (1, 2)}
     try:
         for pool in pools.values():
             pool.run(random_actions, [{"seed": i, "steps": 20} for i in range(pool.num_envs)])  # warm

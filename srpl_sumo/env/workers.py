@@ -31,9 +31,10 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 @contextlib.contextmanager
 def single_threaded_children() -> Iterator[None]:
-    """Processes started inside get one BLAS/OpenMP thread: a worker is one env on one core. Measured on
-    the 2-core machine, two workers with numpy's default thread pools ran 1.5-1.7x one; with one thread
-    each, 2.0x (benchmarks/bench_env.py)."""
+    """Processes started inside get one BLAS/OpenMP thread: a worker is one env on one core, and N workers
+    with default pools would start N x cores threads. On the 2-core machine the measured effect is within
+    its noise (`benchmarks/bench_env.py`, rows "EnvWorkers" and "EnvWorkers, default BLAS threads":
+    1.81x vs 1.91x and 1.72x vs 1.74x two-vs-one in two runs), so this is a precaution, not a speed-up."""
     saved = {k: os.environ.get(k) for k in _THREAD_VARS}
     os.environ.update({k: "1" for k in _THREAD_VARS})
     try:
@@ -75,8 +76,10 @@ class WorkerProcess:
     `target(conn, env_fn)` is the worker loop; it answers ("ok", payload) or ("error", traceback).
     """
 
-    def __init__(self, target: Callable, env_fn: Callable[[], gym.Env], index: int, ctx: Any) -> None:
+    def __init__(self, target: Callable, env_fn: Callable[[], gym.Env], index: int, ctx: Any,
+                 single_threaded: bool = True) -> None:
         self.target, self.env_fn, self.index, self.ctx = target, env_fn, index, ctx
+        self.single_threaded = single_threaded
         self.proc: Any = None
         self.conn: Any = None
         self.start()
@@ -89,7 +92,7 @@ class WorkerProcess:
         parent, child = self.ctx.Pipe()
         proc = self.ctx.Process(target=self.target, args=(child, self.env_fn), daemon=True,
                                 name=f"srpl-sumo-worker-{self.index}")
-        with single_threaded_children():
+        with single_threaded_children() if self.single_threaded else contextlib.nullcontext():
             proc.start()
         child.close()
         self.proc, self.conn = proc, parent
@@ -132,10 +135,14 @@ class WorkerProcess:
 
 
 class EnvWorkers:
-    """`len(env_fns)` envs, each in its own spawned process (never forked: no libsumo state is copied)."""
+    """`len(env_fns)` envs, each in its own spawned process (never forked: no libsumo state is copied).
+
+    `single_threaded=False` leaves the workers numpy's default BLAS thread pools (a benchmark baseline).
+    """
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], in_process: bool = False,
-                 job_timeout_s: float = DEFAULT_JOB_TIMEOUT_S, context: str = "spawn") -> None:
+                 job_timeout_s: float = DEFAULT_JOB_TIMEOUT_S, context: str = "spawn",
+                 single_threaded: bool = True) -> None:
         if not env_fns:
             raise ValueError("env_fns: at least one env constructor is needed")
         self.env_fns = list(env_fns)
@@ -152,7 +159,8 @@ class EnvWorkers:
         else:
             probe.close()
             ctx = mp.get_context(context)
-            self._workers = [WorkerProcess(_worker, fn, i, ctx) for i, fn in enumerate(self.env_fns)]
+            self._workers = [WorkerProcess(_worker, fn, i, ctx, single_threaded)
+                             for i, fn in enumerate(self.env_fns)]
         self.closed = False
 
     # ------------------------------------------------------------------ jobs

@@ -50,10 +50,10 @@ class SumoOptions:
     """Further `--option value` arguments appended verbatim (argument list, never a shell string)."""
     warm_reset: bool = True
     """Loading the scenario that is in memory already clears it instead (every vehicle unsubscribed and
-    removed, one empty step) and the new episode runs on from there: well under 1 ms instead of the 12-20
-    ms of parsing the real WOMD nets again. Nothing in the co-simulation reads SUMO's clock or draws from
-    its RNG (sigma 0, speedDev 0, given departures), and episodes are bit-identical to ones after a full
-    load (tests/sim/test_warm_reset.py). SUMO's own `simulation.loadState` is not used: it rewinds the
+    removed, one empty step) and the new episode runs on from there: an env reset of 1.3-1.8 ms instead
+    of 17-26 ms for loading the real nets again (`benchmarks/bench_env.py`, cold / warm reset column).
+    Nothing in the co-simulation reads SUMO's clock or draws from its RNG (sigma 0, speedDev 0, given
+    departures), and episodes are bit-identical to ones after a full load (tests/sim/test_warm_reset.py). SUMO's own `simulation.loadState` is not used: it rewinds the
     clock, and SUMO's per-edge memory of failed insertions (keyed by time) then refuses vehicles that a
     fresh load inserts. Another scenario, or a SUMO that failed, always loads from the files."""
 

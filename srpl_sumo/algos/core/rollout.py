@@ -15,7 +15,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -25,6 +25,9 @@ from .buffer import RolloutBuffer
 from .learner import Learner
 from .networks import NumpyMLP
 from .normalize import RunningNormalizer
+
+if TYPE_CHECKING:
+    from srpl_sumo.env.workers import EnvWorkers
 
 RETRY_SEED_OFFSET = 1_000_003
 """A segment re-run after its worker crashed starts from seed + this (the crash may be the seed's)."""
@@ -264,7 +267,7 @@ class EpochStats:
 class Collector:
     """Runs one segment per env through `workers` (an `srpl_sumo.env.EnvWorkers`) and merges them."""
 
-    def __init__(self, workers: Any, learner: Learner, normalizer: RunningNormalizer,
+    def __init__(self, workers: EnvWorkers, learner: Learner, normalizer: RunningNormalizer,
                  augmenter: Augmenter | None, env_id: str, jc_window: int,
                  gamma: float = 0.99, lam: float = 0.95, lam_c: float = 0.95) -> None:
         self.workers, self.learner, self.normalizer, self.augmenter = workers, learner, normalizer, augmenter

@@ -1,0 +1,134 @@
+"""Per-step costs of the learner, apart from the env: the update's minibatch and the rollout policy.
+
+    python benchmarks/bench_update.py [--repeats 5] [--threads 1]
+
+Rows, each against a baseline measured in the same run (median of repeats, CPU, hidden [512, 256, 128],
+observation 156):
+- one Adam step on a critic, torch's fused kernel (`core.networks.adam`) vs the reference loop;
+- one PPO minibatch of 64 (reward-critic, cost-critic and actor steps), fused vs reference Adam;
+- the learner's work per env step inside `collect_segment` on an env that costs nothing, against the
+  three frozen numpy networks evaluated per step (what acting plus per-step critics would cost) and the
+  actor alone (what acting needs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+OBS_DIM, ACT_DIM, HIDDEN, MINIBATCH = 156, 2, (512, 256, 128), 64
+
+
+class FreeEnv(gym.Env):
+    """Constant observations, 100-step episodes, zero cost: only the learner's side of a step is left."""
+
+    observation_space = gym.spaces.Box(0.0, 1.0, (OBS_DIM,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.full(OBS_DIM, 0.5, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        return np.full(OBS_DIM, 0.5, np.float32), 0.0, False, self.t >= 100, {"cost": 0.0}
+
+
+def _median_ms(fn, calls: int, repeats: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        times.append((time.perf_counter() - t0) / calls)
+    return 1e3 * statistics.median(times)
+
+
+def adam_step_ms(fused: bool, repeats: int) -> float:
+    from srpl_sumo.algos.core.networks import adam, mlp
+
+    net = mlp(OBS_DIM, HIDDEN, 1)
+    opt = adam(net.parameters(), 3e-4) if fused else torch.optim.Adam(net.parameters(), lr=3e-4)
+    for p in net.parameters():
+        p.grad = torch.randn_like(p)
+    return _median_ms(opt.step, 200, repeats)
+
+
+def minibatch_ms(fused: bool, repeats: int) -> float:
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.trainer import make_learner
+
+    torch.manual_seed(0)
+    learner = make_learner(TrainConfig(algo="ppo_lag"), OBS_DIM, ACT_DIM)
+    if not fused:
+        learner.actor_optimizer = torch.optim.Adam(learner.actor.parameters(), lr=3e-4)
+        learner.reward_critic_optimizer = torch.optim.Adam(learner.reward_critic.parameters(), lr=3e-4)
+        learner.cost_critic_optimizer = torch.optim.Adam(learner.cost_critic.parameters(), lr=3e-4)
+    g = torch.Generator().manual_seed(0)
+    obs, act = torch.rand(MINIBATCH, OBS_DIM, generator=g), torch.randn(MINIBATCH, ACT_DIM, generator=g)
+    target, adv = torch.randn(MINIBATCH, generator=g), torch.randn(MINIBATCH, generator=g)
+    logp_old = learner.actor.log_prob(learner.actor(obs), act).detach()
+
+    def step() -> None:  # the body of one PPO minibatch (algos/ppo.py)
+        learner.critic_step(obs, target, target)
+        learner.actor_optimizer.zero_grad()
+        logp = learner.actor.log_prob(learner.actor(obs), act)
+        loss = -(torch.exp(logp - logp_old) * adv).mean()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(learner.actor.parameters(), learner.max_grad_norm)
+        learner.actor_optimizer.step()
+
+    return _median_ms(step, 40, repeats)
+
+
+def rollout_us(repeats: int) -> dict[str, float]:
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.normalize import RunningNormalizer
+    from srpl_sumo.algos.core.rollout import RolloutPolicy, SegmentJob, collect_segment
+    from srpl_sumo.algos.core.trainer import make_learner
+
+    torch.manual_seed(0)
+    policy = RolloutPolicy(make_learner(TrainConfig(algo="ppo_lag"), OBS_DIM, ACT_DIM), RunningNormalizer(OBS_DIM))
+    steps = 1000
+    job = SegmentJob(policy, 0, np.zeros((steps, ACT_DIM), np.float32), np.full(ACT_DIM, -1, np.float32),
+                     np.ones(ACT_DIM, np.float32), "free")
+    env = FreeEnv()
+    x = np.full((1, OBS_DIM), 0.5, np.float32)
+    return {"segment": 1e3 * _median_ms(lambda: collect_segment(env, job), 1, repeats) / steps,
+            "three_nets": 1e3 * _median_ms(lambda: (policy.mean(x), policy.values(x)), 500, repeats),
+            "actor": 1e3 * _median_ms(lambda: policy.mean(x), 500, repeats)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--threads", type=int, default=1, help="torch threads (training's default is 1)")
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    print(f"## learner costs (CPU, torch threads {args.threads}, median of {args.repeats})")
+    print("| what | measured | baseline | baseline is | ratio |")
+    print("|---|---|---|---|---|")
+    fused, ref = adam_step_ms(True, args.repeats), adam_step_ms(False, args.repeats)
+    print(f"| Adam step, [512, 256, 128] critic, fused | {fused:.3f} ms | {ref:.3f} ms | reference loop "
+          f"| {fused / ref:.2f} |")
+    fused, ref = minibatch_ms(True, args.repeats), minibatch_ms(False, args.repeats)
+    print(f"| PPO minibatch of {MINIBATCH}, three networks, fused Adam | {fused:.2f} ms | {ref:.2f} ms "
+          f"| reference Adam | {fused / ref:.2f} |")
+    r = rollout_us(args.repeats)
+    print(f"| collect_segment, learner's work per env step | {r['segment']:.0f} us | {r['three_nets']:.0f} us "
+          f"| actor + both critics per step | {r['segment'] / r['three_nets']:.2f} |")
+    print(f"| frozen numpy actor, one observation | {r['actor']:.0f} us | {r['three_nets']:.0f} us "
+          f"| actor + both critics | {r['actor'] / r['three_nets']:.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
