@@ -7,38 +7,16 @@ a value (hidden sizes [512, 256, 128]). `DRIVING_PRESET` documents the cost limi
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..utils.checks import positive_float as _pos_float
+from ..utils.checks import positive_int as _pos_int
+from ..utils.checks import require as _check
+from ..utils.checks import unit_interval as _unit
+
 DRIVING_ENV_ID = "srpl_sumo/ScenarioDriving-v0"
-
-
-def _check(cond: bool, cls: str, name: str, why: str, value: object) -> None:
-    if not cond:
-        raise ValueError(f"{cls}.{name}: {why}, got {value!r}")
-
-
-def _pos_int(obj: object, *names: str) -> None:
-    for n in names:
-        v = getattr(obj, n)
-        _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, type(obj).__name__, n,
-               "must be a positive int", v)
-
-
-def _pos_float(obj: object, *names: str, allow_zero: bool = False) -> None:
-    for n in names:
-        v = getattr(obj, n)
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (
-            v >= 0 if allow_zero else v > 0)
-        _check(ok, type(obj).__name__, n, "must be a finite number " + (">= 0" if allow_zero else "> 0"), v)
-
-
-def _unit(obj: object, *names: str) -> None:
-    for n in names:
-        v = getattr(obj, n)
-        _check(isinstance(v, (int, float)) and 0.0 <= v <= 1.0, type(obj).__name__, n, "must be in [0, 1]", v)
 
 
 @dataclass(frozen=True)
