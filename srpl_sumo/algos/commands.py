@@ -7,14 +7,12 @@ import os
 import sys
 from pathlib import Path
 
-from .config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
+from .config import ALGO_CONFIGS, DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    from .registry import ALGORITHMS
-
     p = subparsers.add_parser("train", help="train one safe-RL agent (resumes from OUT/checkpoints/last.pt)")
-    p.add_argument("--algo", required=True, choices=sorted(ALGORITHMS))
+    p.add_argument("--algo", required=True, choices=sorted(ALGO_CONFIGS))  # the learners' names, without torch
     p.add_argument("--srpl", action="store_true", help="augment observations with the S2C distribution")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--scenarios", nargs="+", type=Path, metavar="PATH", help="scenario files or folders")

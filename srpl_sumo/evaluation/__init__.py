@@ -1,9 +1,15 @@
-"""Evaluation: per-episode rollouts of a policy, summaries, paired Wilcoxon tests, robustness and stabilisation."""
+"""Evaluation: per-episode rollouts of a policy, summaries, paired Wilcoxon tests, robustness and stabilisation.
 
-from .analysis import action_stabilisation, add_lidar_noise, robustness_summary, stabilisation_comparison
-from .episodes import evaluate_policy
-from .stats import WilcoxonResult, cohen_label, paired_wilcoxon
-from .summary import summarise_episodes
+Names load on first use (scipy.stats, pandas and the env are heavy), so `srpl-sumo --help` stays quick."""
+
+from ..utils.lazy import lazy_exports
+
+_LAZY = {
+    "action_stabilisation": ".analysis", "add_lidar_noise": ".analysis", "robustness_summary": ".analysis",
+    "stabilisation_comparison": ".analysis", "evaluate_policy": ".episodes", "WilcoxonResult": ".stats",
+    "cohen_label": ".stats", "paired_wilcoxon": ".stats", "summarise_episodes": ".summary",
+}
+lazy_exports(__name__, _LAZY)
 
 __all__ = [
     "WilcoxonResult",
