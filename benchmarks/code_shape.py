@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     over_m = [(n, p) for n, p in sorted(modules, reverse=True) if n > MODULE_LINES]
     print(f"{len(modules)} modules, {len(funcs)} functions; over {FUNCTION_LINES} lines: {over_f} functions, "
           f"over {MODULE_LINES} lines: {len(over_m)} modules")
-    print(f"\nlongest functions (lines)")
+    print("\nlongest functions (lines)")
     for n, where in sorted(funcs, key=lambda r: (-r[0], r[1]))[: args.top]:
         print(f"{n:6d}  {where}")
     print(f"\nmodules over {MODULE_LINES} lines")

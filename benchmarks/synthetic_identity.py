@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from srpl_sumo.scenario import synthetic  # noqa: E402
+from srpl_sumo.scenario import synthetic
 
 
 def _base_module(rev: str):
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
             tb = statistics.median(r[0][1] for r in runs)
             tt = statistics.median(r[1][1] for r in runs)
             differ += hb != ht
-            print(f"{flavour:<12} {seed:>5} {args.count:>5}  {str(hb == ht):<5} {tb:7.2f} {tt:7.2f} "
+            print(f"{flavour:<12} {seed:>5} {args.count:>5}  {hb == ht!s:<5} {tb:7.2f} {tt:7.2f} "
                   f"{tt / tb:6.2f}  {ht[:16]}")
     print("all identical" if not differ else f"{differ} set(s) differ")
     return 1 if differ else 0

@@ -77,7 +77,8 @@ def _build(spec: FlavourSpec, rng: np.random.Generator, q: dict[str, float], sce
     crosses = q["cross"] < spec.intersection_ratio
     ego_length_m = spec.ego_track_length_mean_m * (P.ego_length_factor_min + P.ego_length_factor_span * q["ego_len"])
     n_vehicles = round(spec.vehicles_mean * (P.vehicles_factor_min + P.vehicles_factor_span * q["vehicles"]))
-    n_pedestrians = round(spec.pedestrians_mean * (P.pedestrians_factor_min + P.pedestrians_factor_span * q["pedestrians"]))
+    pedestrians_factor = P.pedestrians_factor_min + P.pedestrians_factor_span * q["pedestrians"]
+    n_pedestrians = round(spec.pedestrians_mean * pedestrians_factor)
     for _ in range(_LAYOUT_DRAWS):
         try:
             layout = draw_layout(spec, rng, crosses, ego_length_m)

@@ -63,8 +63,8 @@ class TrackBuilder:
             vx, vy = velocity(x, valid, dt), velocity(y, valid, dt)
         else:
             vx, vy = np.zeros(self.T), np.zeros(self.T)
-        z = lambda a: np.where(valid, a, 0.0)  # noqa: E731
-        full = lambda v: z(np.full(self.T, v))  # noqa: E731
+        z = lambda a: np.where(valid, a, 0.0)
+        full = lambda v: z(np.full(self.T, v))
         return Track(tid, kind, z(x), z(y), z(wrap_angle(h)), z(vx), z(vy), valid, full(length_m), full(width_m))
 
     def _validity(self, p_cut: float) -> np.ndarray:
@@ -150,7 +150,8 @@ class TrackBuilder:
             x0, y0 = np.interp(sc, s, strip[:, 0]), np.interp(sc, s, strip[:, 1])
             i = int(np.searchsorted(s, sc).clip(1, len(s) - 1))
             d = strip[i] - strip[i - 1]
-            h0 = math.atan2(d[1], d[0]) + (np.pi if side > 0 else 0.0) + float(rng.normal(0, P.parked_heading_sigma_rad))
+            facing = math.atan2(d[1], d[0]) + (np.pi if side > 0 else 0.0)  # with the traffic on its side
+            h0 = facing + float(rng.normal(0, P.parked_heading_sigma_rad))
             if rng.random() < P.parked_reversed_probability:
                 h0 += np.pi
             x, y, h = np.full(self.T, x0), np.full(self.T, y0), np.full(self.T, h0)
