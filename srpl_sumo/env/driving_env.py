@@ -19,6 +19,7 @@ from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
 from ..sim.session import SimulationError, SumoOptions, SumoSession, TraCIException
 from ..sim.traffic import (KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, LoggedObjects,
                            ReactivePlan, SumoEgo, reactive_plans)
+from ..utils import checks
 from .reference import ReferencePath
 from .reward import RewardConfig, reward_terms, step_cost
 
@@ -66,18 +67,13 @@ class DrivingConfig:
     """Within this distance of its logged path the SUMO ego is matched onto its own route (fast)."""
 
     def __post_init__(self) -> None:
-        if self.ego_control not in EGO_CONTROLS:
-            raise ValueError(f"ego_control: must be one of {EGO_CONTROLS}, got {self.ego_control!r}")
-        if not self.horizon_factor >= 1.0:
-            raise ValueError(f"horizon_factor: must be >= 1, got {self.horizon_factor}")
-        if not 0.0 < self.success_route_completion <= 1.0:
-            raise ValueError(f"success_route_completion: must be in (0, 1], got {self.success_route_completion}")
-        if self.out_of_road_corners not in (1, 2, 3, 4):
-            raise ValueError(f"out_of_road_corners: must be 1..4, got {self.out_of_road_corners}")
-        if self.num_waypoints < 1 or not self.waypoint_spacing_m > 0:
-            raise ValueError("num_waypoints/waypoint_spacing_m: need >= 1 waypoint and a spacing > 0")
-        if not self.lateral_scale_m > 0:
-            raise ValueError(f"lateral_scale_m: must be > 0, got {self.lateral_scale_m}")
+        checks.one_of(self, "ego_control", EGO_CONTROLS)
+        checks.require(self.horizon_factor >= 1.0, "DrivingConfig", "horizon_factor", "must be >= 1", self.horizon_factor)
+        checks.require(0.0 < self.success_route_completion <= 1.0, "DrivingConfig", "success_route_completion",
+                       "must be in (0, 1]", self.success_route_completion)
+        checks.one_of(self, "out_of_road_corners", (1, 2, 3, 4))
+        checks.positive_int(self, "num_waypoints")
+        checks.positive_float(self, "waypoint_spacing_m", "lateral_scale_m")
 
     @property
     def obs_dim(self) -> int:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..utils import checks
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -32,12 +34,9 @@ class RewardConfig:
     """Cost of a step in which the ego footprint leaves the drivable area."""
 
     def __post_init__(self) -> None:
-        for name in ("w_drive", "w_heading", "w_lateral", "success_reward", "failure_penalty", "crash_cost",
-                     "out_of_road_cost"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
-        if not self.lateral_cap_m > 0:
-            raise ValueError(f"lateral_cap_m: must be > 0, got {self.lateral_cap_m}")
+        checks.positive_float(self, "w_drive", "w_heading", "w_lateral", "success_reward", "failure_penalty",
+                              "crash_cost", "out_of_road_cost", allow_zero=True)
+        checks.positive_float(self, "lateral_cap_m")
 
 
 def reward_terms(config: RewardConfig, progress_m: float, heading_error_rad: float, lateral_m: float,

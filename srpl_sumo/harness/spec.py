@@ -16,16 +16,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from srpl_sumo.utils import checks
+
 ALL_ALGOS = ("cpo", "ppo_lag", "trpo_pid", "crpo", "p3o")
 """The study's five safe-RL algorithms, in its column order."""
 SYNTHETIC_FLAVOURS = {"womd": "womd-like", "nuplan": "nuplan-like"}
 """Synthetic stand-in for each dataset key."""
 DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan"}
 """Display names used in the tables."""
-
-
-def _fail(cls: str, name: str, why: str, value: object) -> None:
-    raise ValueError(f"{cls}.{name}: {why}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -51,13 +49,10 @@ class DatasetSpec:
 
     def __post_init__(self) -> None:
         if not self.key.isidentifier():
-            _fail("DatasetSpec", "key", "must be a short identifier", self.key)
+            checks.fail("DatasetSpec", "key", "must be a short identifier", self.key)
         if self.synthetic and self.key not in SYNTHETIC_FLAVOURS:
-            _fail("DatasetSpec", "key", f"synthetic data needs one of {sorted(SYNTHETIC_FLAVOURS)}", self.key)
-        for name in ("train_count", "val_count"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                _fail("DatasetSpec", name, "must be a positive int", v)
+            checks.fail("DatasetSpec", "key", f"synthetic data needs one of {sorted(SYNTHETIC_FLAVOURS)}", self.key)
+        checks.positive_int(self, "train_count", "val_count")
 
 
 @dataclass(frozen=True)
@@ -114,30 +109,27 @@ class MatrixSpec:
         object.__setattr__(self, "stabilisation_sigmas", tuple(float(s) for s in self.stabilisation_sigmas))
         object.__setattr__(self, "train_overrides", json.loads(json.dumps(dict(self.train_overrides))))
         if not self.datasets:
-            _fail(cls, "datasets", "must name at least one dataset", self.datasets)
+            checks.fail(cls, "datasets", "must name at least one dataset", self.datasets)
         keys = [d.key for d in self.datasets]
         if len(set(keys)) != len(keys):
-            _fail(cls, "datasets", "keys must be distinct", keys)
+            checks.fail(cls, "datasets", "keys must be distinct", keys)
         if not self.algos or any(a not in ALL_ALGOS for a in self.algos):
-            _fail(cls, "algos", f"must be a non-empty subset of {list(ALL_ALGOS)}", self.algos)
+            checks.fail(cls, "algos", f"must be a non-empty subset of {list(ALL_ALGOS)}", self.algos)
         if len(set(self.algos)) != len(self.algos):
-            _fail(cls, "algos", "must not repeat", self.algos)
+            checks.fail(cls, "algos", "must not repeat", self.algos)
         if not self.srpl or len(set(self.srpl)) != len(self.srpl):
-            _fail(cls, "srpl", "must be (False,), (True,) or (False, True)", self.srpl)
+            checks.fail(cls, "srpl", "must be (False,), (True,) or (False, True)", self.srpl)
         if not self.seeds or any(not isinstance(s, int) or s < 0 for s in self.seeds) or len(set(self.seeds)) != len(
                 self.seeds):
-            _fail(cls, "seeds", "must be distinct ints >= 0", self.seeds)
-        for name in ("total_steps", "steps_per_epoch", "num_workers", "robustness_scenarios",
-                     "stabilisation_observations", "stabilisation_repeats"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                _fail(cls, name, "must be a positive int", v)
+            checks.fail(cls, "seeds", "must be distinct ints >= 0", self.seeds)
+        checks.positive_int(self, "total_steps", "steps_per_epoch", "num_workers", "robustness_scenarios",
+                            "stabilisation_observations", "stabilisation_repeats")
         for name in ("robustness_sigmas", "stabilisation_sigmas"):
             v = getattr(self, name)
             if any(not math.isfinite(s) or s < 0 for s in v):
-                _fail(cls, name, "noise levels must be finite and >= 0", v)
+                checks.fail(cls, name, "noise levels must be finite and >= 0", v)
         if self.traffic not in ("reactive", "replay", "none"):
-            _fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
+            checks.fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able form (spec.json of a run)."""

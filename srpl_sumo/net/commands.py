@@ -8,12 +8,14 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from ..utils import checks
+
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("convert", help="convert scenarios to SUMO networks (cached)")
     p.add_argument("paths", nargs="+", metavar="PATH", help="scenario files or folders")
     p.add_argument("--out", required=True, metavar="DIR", help="cache root (e.g. sumo_nets)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    p.add_argument("--jobs", type=checks.cli_positive_int, default=1, metavar="N", help="worker processes (default 1)")
     p.set_defaults(func=_convert_cmd)
 
     v = subparsers.add_parser("view", help="write a .sumocfg and a PNG overlay of a converted scenario")
@@ -54,9 +56,6 @@ def _convert_cmd(args: argparse.Namespace) -> int:
 
     from ..scenario import ScenarioError, find_scenario_files
 
-    if args.jobs < 1:
-        print("srpl-sumo convert: --jobs must be >= 1", file=sys.stderr)
-        return 2
     try:
         files = find_scenario_files(args.paths)
     except ScenarioError as e:

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..utils import checks
+
 
 @dataclass(frozen=True)
 class MatchSettings:
@@ -39,9 +41,8 @@ class MatchSettings:
     """Hypotheses costing more than the best one plus this are dropped (keeps the matcher linear)."""
 
     def __post_init__(self) -> None:
-        for name in ("radius_m", "heading_deg", "sigma_m", "beta_m", "skip_cost", "max_route_gap_m", "prune_cost"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"MatchSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        checks.positive_float(self, "radius_m", "heading_deg", "sigma_m", "beta_m", "skip_cost", "max_route_gap_m",
+                              "prune_cost")
 
 
 class LaneIndex:

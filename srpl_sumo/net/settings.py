@@ -7,6 +7,8 @@ import hashlib
 import json
 from dataclasses import dataclass
 
+from ..utils import checks
+
 CONVERTER_VERSION = "3"
 """Bumped whenever the conversion changes its output for the same scenario and settings."""
 
@@ -84,26 +86,19 @@ class NetSettings:
         positive = ("default_lane_width_m", "min_lane_width_m", "max_lane_width_m", "link_distance_m",
                     "heading_probe_m", "min_lane_length_m", "intersection_max_length_m", "group_lateral_tol_m", "group_width_tol_m",
                     "group_end_tol_m", "match_delta_m", "route_fit_m", "netconvert_timeout_s")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"NetSettings.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.min_lane_width_m > self.max_lane_width_m:
-            raise ValueError("NetSettings.min_lane_width_m must not exceed max_lane_width_m")
-        if not self.min_lane_width_m <= self.default_lane_width_m <= self.max_lane_width_m:
-            raise ValueError("NetSettings.default_lane_width_m must lie within [min_lane_width_m, max_lane_width_m]")
+        checks.positive_float(self, *positive)
+        checks.require(self.min_lane_width_m <= self.max_lane_width_m, "NetSettings", "min_lane_width_m",
+                       f"must not exceed max_lane_width_m ({self.max_lane_width_m})", self.min_lane_width_m)
+        checks.require(self.min_lane_width_m <= self.default_lane_width_m <= self.max_lane_width_m, "NetSettings",
+                       "default_lane_width_m", "must lie within [min_lane_width_m, max_lane_width_m]",
+                       self.default_lane_width_m)
         for name in ("link_heading_deg", "group_heading_deg", "match_heading_deg"):
-            if not 0 < getattr(self, name) < 90:
-                raise ValueError(f"NetSettings.{name} must be in (0, 90) degrees, got {getattr(self, name)!r}")
-        for name in ("speed_floor_mps", "shoulder_reach_m", "drivable_margin_m", "drivable_close_m", "drivable_simplify_m",
-                     "parked_displacement_m"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"NetSettings.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.match_step_stride < 1:
-            raise ValueError(f"NetSettings.match_step_stride must be >= 1, got {self.match_step_stride!r}")
-        if not 0 <= self.route_min_fit <= 1:
-            raise ValueError(f"NetSettings.route_min_fit must be in [0, 1], got {self.route_min_fit!r}")
-        if not 0 <= self.off_map_fraction <= 1:
-            raise ValueError(f"NetSettings.off_map_fraction must be in [0, 1], got {self.off_map_fraction!r}")
+            checks.require(0 < getattr(self, name) < 90, "NetSettings", name, "must be in (0, 90) degrees",
+                           getattr(self, name))
+        checks.positive_float(self, "speed_floor_mps", "shoulder_reach_m", "drivable_margin_m", "drivable_close_m",
+                              "drivable_simplify_m", "parked_displacement_m", allow_zero=True)
+        checks.positive_int(self, "match_step_stride")
+        checks.unit_interval(self, "route_min_fit", "off_map_fraction")
 
     def key(self) -> str:
         """Hash of the settings and the converter version (part of the cache key)."""

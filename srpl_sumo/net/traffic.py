@@ -13,6 +13,7 @@ from itertools import pairwise
 import numpy as np
 
 from ..scenario.model import ObjectType, Scenario, Track
+from ..utils import checks
 from .drivable import DrivableArea
 from .matching import LaneIndex, MatchSettings, match_path
 from .settings import NetSettings
@@ -50,8 +51,7 @@ class VehiclePlan:
     """Fraction of valid positions on the lane network (the rest: driveways, parking lots, unmapped road)."""
 
     def __post_init__(self) -> None:
-        if self.kind not in PLAN_KINDS:
-            raise ValueError(f"VehiclePlan.kind must be one of {PLAN_KINDS}, got {self.kind!r}")
+        checks.one_of(self, "kind", PLAN_KINDS)
 
     def to_json(self) -> dict:
         return {"track_id": self.track_id, "kind": self.kind, "route_id": self.route_id,

@@ -10,6 +10,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..utils import checks
 from .errors import ScenarioError
 
 
@@ -30,17 +31,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("generate", help="write a seeded synthetic scenario set as ScenarioNet pickles")
     p.add_argument("--flavour", required=True, choices=("womd-like", "nuplan-like"))
-    p.add_argument("--count", required=True, type=_positive_int)
+    p.add_argument("--count", required=True, type=checks.cli_positive_int)
     p.add_argument("--seed", required=True, type=int)
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_generate)
-
-
-def _positive_int(text: str) -> int:
-    v = int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError("must be >= 1")
-    return v
 
 
 def _refuse(message: object) -> None:

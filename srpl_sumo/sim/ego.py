@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..utils import checks
+
 
 @dataclass(frozen=True)
 class EgoParams:
@@ -35,11 +37,10 @@ class EgoParams:
     """Integration step (the log rate)."""
 
     def __post_init__(self) -> None:
-        for name in ("length_m", "width_m", "wheelbase_m", "max_accel_mps2", "max_brake_mps2", "max_speed_mps", "dt_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
-        if not 0 < self.max_steer_rad < math.pi / 2:
-            raise ValueError(f"max_steer_rad: must be in (0, pi/2), got {self.max_steer_rad}")
+        checks.positive_float(self, "length_m", "width_m", "wheelbase_m", "max_accel_mps2", "max_brake_mps2",
+                              "max_speed_mps", "dt_s")
+        checks.require(0 < self.max_steer_rad < math.pi / 2, "EgoParams", "max_steer_rad", "must be in (0, pi/2)",
+                       self.max_steer_rad)
 
     def sized(self, length_m: float, width_m: float) -> "EgoParams":
         """These limits with the logged ego's footprint (wheelbase 60 % of the length, as on cars).

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..utils import checks
 from .geometry import box_circles, ray_distances
 
 _NEXT_CORNER = np.array([1, 2, 3, 0])
@@ -30,10 +31,8 @@ class RangeSensorConfig:
     """Maximum range; a beam that hits nothing reads this."""
 
     def __post_init__(self) -> None:
-        if self.num_beams < 1:
-            raise ValueError(f"num_beams: must be >= 1, got {self.num_beams}")
-        if not self.range_m > 0:
-            raise ValueError(f"range_m: must be > 0, got {self.range_m}")
+        checks.positive_int(self, "num_beams")
+        checks.positive_float(self, "range_m")
 
     @property
     def beam_angles_rad(self) -> np.ndarray:

@@ -16,6 +16,8 @@ from typing import Sequence
 
 import libsumo
 
+from ..utils import checks
+
 TraCIException = libsumo.TraCIException
 
 
@@ -58,12 +60,10 @@ class SumoOptions:
     fresh load inserts. Another scenario, or a SUMO that failed, always loads from the files."""
 
     def __post_init__(self) -> None:
-        if not self.step_length_s > 0:
-            raise ValueError(f"step_length_s: must be > 0, got {self.step_length_s}")
-        if self.collision_action not in ("none", "warn", "teleport", "remove"):
-            raise ValueError(f"collision_action: unknown action {self.collision_action!r}")
-        if not self.insertion_checks.strip():
-            raise ValueError("insertion_checks: must name at least one check (or 'none', or 'all')")
+        checks.positive_float(self, "step_length_s")
+        checks.one_of(self, "collision_action", ("none", "warn", "teleport", "remove"))
+        checks.require(bool(self.insertion_checks.strip()), "SumoOptions", "insertion_checks",
+                       "must name at least one check (or 'none', or 'all')", self.insertion_checks)
 
 
 def sumo_command(net_file: str | os.PathLike, route_files: Sequence[str | os.PathLike], seed: int,

@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from ..utils import checks
+
 TRUNCATION_MODES = ("safe", "mask")
-
-
-def _positive_int(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"S2CConfig.{name}: must be a positive int, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -44,25 +40,16 @@ class S2CConfig:
     """Capacity of the FIFO held-out buffer used for the loss/accuracy/ECE diagnostics."""
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "bin_size", "batch_size", "buffer_size", "updates_per_epoch",
-                     "target_update_period", "min_buffer_size", "heldout_size"):
-            _positive_int(name, getattr(self, name))
-        if self.bin_size > self.horizon:
-            raise ValueError(f"S2CConfig.bin_size: must be <= horizon ({self.horizon}), got {self.bin_size}")
-        if isinstance(self.heldout_every, bool) or not isinstance(self.heldout_every, int) or self.heldout_every < 2:
-            raise ValueError(f"S2CConfig.heldout_every: must be an int >= 2, got {self.heldout_every!r}")
-        hidden = tuple(self.hidden) if isinstance(self.hidden, (list, tuple)) else None
-        if not hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in hidden):
-            raise ValueError(f"S2CConfig.hidden: must be a non-empty sequence of positive ints, got {self.hidden!r}")
-        object.__setattr__(self, "hidden", hidden)
-        if not isinstance(self.lr, (int, float)) or isinstance(self.lr, bool) or not math.isfinite(self.lr) \
-                or self.lr <= 0:
-            raise ValueError(f"S2CConfig.lr: must be a finite float > 0, got {self.lr!r}")
-        if self.truncation not in TRUNCATION_MODES:
-            raise ValueError(f"S2CConfig.truncation: must be one of {TRUNCATION_MODES}, got {self.truncation!r}")
-        if self.min_buffer_size > self.buffer_size:
-            raise ValueError(f"S2CConfig.min_buffer_size: must be <= buffer_size ({self.buffer_size}), "
-                             f"got {self.min_buffer_size}")
+        checks.positive_int(self, "horizon", "bin_size", "batch_size", "buffer_size", "updates_per_epoch",
+                            "target_update_period", "min_buffer_size", "heldout_size")
+        checks.require(self.bin_size <= self.horizon, "S2CConfig", "bin_size", f"must be <= horizon ({self.horizon})",
+                       self.bin_size)
+        checks.positive_int(self, "heldout_every", minimum=2)
+        object.__setattr__(self, "hidden", checks.positive_ints(self, "hidden"))
+        checks.positive_float(self, "lr")
+        checks.one_of(self, "truncation", TRUNCATION_MODES)
+        checks.require(self.min_buffer_size <= self.buffer_size, "S2CConfig", "min_buffer_size",
+                       f"must be <= buffer_size ({self.buffer_size})", self.min_buffer_size)
 
     @property
     def n_bins(self) -> int:

@@ -9,11 +9,17 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable, Iterable
+from typing import NoReturn
 
 
 def message(owner: str, field: str, why: str, value: object) -> str:
     """The project's one format for a refused setting."""
     return f"{owner}.{field}: {why}, got {value!r}"
+
+
+def fail(owner: str, field: str, why: str, value: object) -> NoReturn:
+    """Raise the one-line ValueError for a refused setting (for checks that need their own condition)."""
+    raise ValueError(message(owner, field, why, value))
 
 
 def require(cond: bool, owner: str, field: str, why: str, value: object) -> None:
