@@ -20,6 +20,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from ..scenario.model import Lane, Scenario
+from ..utils.geometry import wrap_angle
 from .settings import NetSettings
 
 
@@ -86,7 +87,7 @@ def end_heading(xy: np.ndarray, at_start: bool, probe_m: float) -> float:
 
 
 def _angle_diff(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
-    return np.abs((np.asarray(a) - np.asarray(b) + np.pi) % (2 * np.pi) - np.pi)
+    return np.abs(wrap_angle(np.asarray(a) - np.asarray(b)))
 
 
 def build_lane_graph(scenario: Scenario, settings: NetSettings | None = None) -> LaneGraph:
@@ -95,7 +96,34 @@ def build_lane_graph(scenario: Scenario, settings: NetSettings | None = None) ->
     stats: dict[str, int | str] = {"source_lanes": len(scenario.map.lanes)}
     car = [ln for ln in scenario.map.lanes if ln.lane_type.carries_cars]
     stats["non_car_lanes"] = len(scenario.map.lanes) - len(car)
+    lanes, aliases, source, contracted = _clean_lanes(car, s, stats)
 
+    resolved = _data_links(lanes, aliases, source, contracted)
+    stats["links_from_data"] = sum(len(v) for v in resolved.values())
+    without = [k for k in lanes if not source[k].has_connectivity]
+    inferred = _infer_links(lanes, without, s) if without else []
+    for a, b in inferred:
+        resolved[a].add(b)
+    stats["links_inferred"] = len(inferred)
+    for a, out in resolved.items():
+        for b in out:
+            lanes[a].exits.add(b)
+            lanes[b].entries.add(a)
+    for k, gl in lanes.items():
+        ln = source[k]
+        gl.left = {aliases[n] for n in ln.left_neighbors if aliases.get(n)} - {k}
+        gl.right = {aliases[n] for n in ln.right_neighbors if aliases.get(n)} - {k}
+
+    stats["intersection_rule"] = _mark_intersections(lanes, source, s)
+    stats["intersection_lanes"] = sum(gl.is_intersection for gl in lanes.values())
+    stats["graph_lanes"] = len(lanes)
+    return LaneGraph(lanes, aliases, stats)
+
+
+def _clean_lanes(car: list[Lane], s: NetSettings,
+                 stats: dict) -> tuple[dict[str, GraphLane], dict[str, str], dict[str, Lane], list[str]]:
+    """Graph lanes of the car lanes with clean centrelines; a repeated id is dropped, a repeated geometry
+    becomes an alias of the first, a lane too short to keep is contracted (alias ''). Counts go to `stats`."""
     lanes: dict[str, GraphLane] = {}
     aliases: dict[str, str] = {}
     source: dict[str, Lane] = {}
@@ -125,8 +153,13 @@ def build_lane_graph(scenario: Scenario, settings: NetSettings | None = None) ->
         lanes[ln.id] = GraphLane(ln.id, xy, _lane_width(ln, length, s), max(float(ln.speed_limit_mps), s.speed_floor_mps),
                                  bool(ln.is_intersection))
     stats.update(duplicate_ids=dup_ids, duplicate_geometry=dup_geom, contracted_short_lanes=len(contracted))
+    return lanes, aliases, source, contracted
 
-    # links from the data, redirected through aliases; contracted lanes bridged afterwards
+
+def _data_links(lanes: dict[str, GraphLane], aliases: dict[str, str], source: dict[str, Lane],
+                contracted: list[str]) -> dict[str, set[str]]:
+    """Exits of each graph lane from the data's entry/exit lists, redirected through aliases, with
+    contracted lanes bridged (their predecessors link to their successors)."""
     links: dict[str, set[str]] = {k: set() for k in source}
     with_data = [k for k, ln in source.items() if ln.has_connectivity]
     for k in with_data:
@@ -151,35 +184,21 @@ def build_lane_graph(scenario: Scenario, settings: NetSettings | None = None) ->
             b = aliases.get(e, "")
             if b and b != a:
                 resolved[a].add(b)
-    stats["links_from_data"] = sum(len(v) for v in resolved.values())
+    return resolved
 
-    without = [k for k in lanes if not source[k].has_connectivity]
-    inferred = _infer_links(lanes, without, s) if without else []
-    for a, b in inferred:
-        resolved[a].add(b)
-    stats["links_inferred"] = len(inferred)
-    for a, out in resolved.items():
-        for b in out:
-            lanes[a].exits.add(b)
-            lanes[b].entries.add(a)
-    for k, gl in lanes.items():
-        ln = source[k]
-        gl.left = {aliases[n] for n in ln.left_neighbors if aliases.get(n)} - {k}
-        gl.right = {aliases[n] for n in ln.right_neighbors if aliases.get(n)} - {k}
 
+def _mark_intersections(lanes: dict[str, GraphLane], source: dict[str, Lane], s: NetSettings) -> str:
+    """Set each lane's intersection flag: from the data where it has any, else nuScenes' rule (connectors
+    are the lanes without a polygon), else from geometry. Returns the rule used."""
     if any(gl.is_intersection for gl in lanes.values()):
-        stats["intersection_rule"] = "data"
-    elif any(source[k].polygon is not None for k in lanes) and any(source[k].polygon is None for k in lanes):
-        stats["intersection_rule"] = "missing polygon (nuScenes connectors)"
+        return "data"
+    if any(source[k].polygon is not None for k in lanes) and any(source[k].polygon is None for k in lanes):
         for k, gl in lanes.items():
             gl.is_intersection = source[k].polygon is None and bool(gl.entries) and bool(gl.exits)
-    else:
-        stats["intersection_rule"] = "geometry"
-        for k in infer_intersection_lanes(lanes, s):
-            lanes[k].is_intersection = True
-    stats["intersection_lanes"] = sum(gl.is_intersection for gl in lanes.values())
-    stats["graph_lanes"] = len(lanes)
-    return LaneGraph(lanes, aliases, stats)
+        return "missing polygon (nuScenes connectors)"
+    for k in infer_intersection_lanes(lanes, s):
+        lanes[k].is_intersection = True
+    return "geometry"
 
 
 def _infer_links(lanes: dict[str, GraphLane], which: list[str], s: NetSettings) -> list[tuple[str, str]]:

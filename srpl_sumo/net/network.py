@@ -215,44 +215,7 @@ def plan_network(graph: LaneGraph, settings: NetSettings | None = None, group_la
     stats: dict[str, int] = {}
     inter = _through_intersection_lanes(lanes)
     stats["intersection_lanes_demoted"] = sum(gl.is_intersection for gl in lanes.values()) - len(inter)
-
-    for _ in range(4):  # a road lane with both ends in one junction is part of that junction
-        uf = _UnionFind()
-        for k, gl in lanes.items():
-            uf.find(("s", k))
-            uf.find(("e", k))
-            for b in gl.exits:
-                uf.union(("e", k), ("s", b))
-        cluster_uf = _UnionFind()
-        inter_list = sorted(inter)
-        for k in inter_list:
-            cluster_uf.find(k)
-            for b in lanes[k].exits:
-                if b in inter:
-                    cluster_uf.union(k, b)
-        for a, b in _crossing_pairs(lanes, inter_list):
-            cluster_uf.union(a, b)
-        by_node: dict[object, list[str]] = {}
-        for k in inter_list:  # intersection lanes sharing any node belong to one cluster
-            for end in ("s", "e"):
-                by_node.setdefault(uf.find((end, k)), []).append(k)
-        for members in by_node.values():
-            for m in members[1:]:
-                cluster_uf.union(members[0], m)
-        clusters: dict[object, list[str]] = {}
-        for k in inter_list:
-            clusters.setdefault(cluster_uf.find(k), []).append(k)
-        for members in clusters.values():
-            first = ("s", members[0])
-            for m in members:
-                uf.union(first, ("s", m))
-                uf.union(first, ("e", m))
-        loops = [k for k in lanes if k not in inter and uf.find(("s", k)) == uf.find(("e", k))]
-        junction_roots = {uf.find(("s", m[0])) for m in clusters.values()}
-        absorbed = [k for k in loops if uf.find(("s", k)) in junction_roots]
-        if not absorbed:
-            break
-        inter |= set(absorbed)
+    uf, inter = _merge_junctions(lanes, inter)
 
     road = [k for k in lanes if k not in inter and uf.find(("s", k)) != uf.find(("e", k))]
     stats["self_loop_lanes_dropped"] = sum(1 for k in lanes if k not in inter) - len(road)
@@ -268,6 +231,78 @@ def plan_network(graph: LaneGraph, settings: NetSettings | None = None, group_la
     stats["multi_lane_edges"] = sum(len(g) > 1 for g in groups)
     stats["lanes_in_multi_lane_edges"] = sum(len(g) for g in groups if len(g) > 1)
 
+    node_ids, nodes = _plan_nodes(lanes, inter, road, uf)
+    edges: dict[str, PlanEdge] = {}
+    lane_index: dict[str, tuple[str, int]] = {}
+    for i, g in enumerate(groups):
+        eid = f"e{i}"
+        f, t = node_ids[uf.find(("s", g[0]))], node_ids[uf.find(("e", g[0]))]
+        if f == t:
+            stats["self_loop_lanes_dropped"] += len(g)
+            continue
+        edges[eid] = PlanEdge(eid, f, t, list(g), [spacing[(g[j], g[j + 1])] for j in range(len(g) - 1)])
+        for j, k in enumerate(g):
+            lane_index[k] = (eid, j)
+
+    connections, carried_via = _plan_connections(lanes, inter, lane_index)
+    stats["intersection_lanes_carried"] = len(carried_via)
+    stats["intersection_lanes_not_carried"] = len(inter) - len(carried_via)
+    stats["junction_nodes"] = sum(n.is_junction for n in nodes.values())
+    return NetworkPlan(nodes, edges, connections, lane_index, lanes, stats)
+
+
+def _merge_junctions(lanes: dict[str, GraphLane], inter: set[str]) -> tuple[_UnionFind, set[str]]:
+    """Lane ends joined into nodes, every intersection cluster's ends into one junction node; a road lane
+    with both ends in one junction becomes part of it (repeated, as absorbing a lane can merge clusters)."""
+    for _ in range(4):
+        uf = _UnionFind()
+        for k, gl in lanes.items():
+            uf.find(("s", k))
+            uf.find(("e", k))
+            for b in gl.exits:
+                uf.union(("e", k), ("s", b))
+        clusters = _intersection_clusters(lanes, inter, uf)
+        for members in clusters.values():
+            first = ("s", members[0])
+            for m in members:
+                uf.union(first, ("s", m))
+                uf.union(first, ("e", m))
+        loops = [k for k in lanes if k not in inter and uf.find(("s", k)) == uf.find(("e", k))]
+        junction_roots = {uf.find(("s", m[0])) for m in clusters.values()}
+        absorbed = [k for k in loops if uf.find(("s", k)) in junction_roots]
+        if not absorbed:
+            break
+        inter |= set(absorbed)
+    return uf, inter
+
+
+def _intersection_clusters(lanes: dict[str, GraphLane], inter: set[str], uf: _UnionFind) -> dict[object, list[str]]:
+    """Intersection lanes that link to each other, cross each other or share a node (in `uf`), by cluster."""
+    cluster_uf = _UnionFind()
+    inter_list = sorted(inter)
+    for k in inter_list:
+        cluster_uf.find(k)
+        for b in lanes[k].exits:
+            if b in inter:
+                cluster_uf.union(k, b)
+    for a, b in _crossing_pairs(lanes, inter_list):
+        cluster_uf.union(a, b)
+    by_node: dict[object, list[str]] = {}
+    for k in inter_list:
+        for end in ("s", "e"):
+            by_node.setdefault(uf.find((end, k)), []).append(k)
+    for members in by_node.values():
+        for m in members[1:]:
+            cluster_uf.union(members[0], m)
+    clusters: dict[object, list[str]] = {}
+    for k in inter_list:
+        clusters.setdefault(cluster_uf.find(k), []).append(k)
+    return clusters
+
+
+def _plan_nodes(lanes: dict[str, GraphLane], inter: set[str], road: list[str],
+                uf: _UnionFind) -> tuple[dict[object, str], dict[str, PlanNode]]:
+    """One node per union-find root of the kept lanes' ends, at the mean of those ends."""
     junction_roots = {uf.find(("s", k)) for k in inter}
     node_pts: dict[object, list[np.ndarray]] = {}
     for k, gl in lanes.items():
@@ -282,19 +317,13 @@ def plan_network(graph: LaneGraph, settings: NetSettings | None = None, group_la
         node_ids[root] = nid
         c = np.mean(pts, axis=0)
         nodes[nid] = PlanNode(nid, (float(c[0]), float(c[1])), root in junction_roots)
+    return node_ids, nodes
 
-    edges: dict[str, PlanEdge] = {}
-    lane_index: dict[str, tuple[str, int]] = {}
-    for i, g in enumerate(groups):
-        eid = f"e{i}"
-        f, t = node_ids[uf.find(("s", g[0]))], node_ids[uf.find(("e", g[0]))]
-        if f == t:
-            stats["self_loop_lanes_dropped"] += len(g)
-            continue
-        edges[eid] = PlanEdge(eid, f, t, list(g), [spacing[(g[j], g[j + 1])] for j in range(len(g) - 1)])
-        for j, k in enumerate(g):
-            lane_index[k] = (eid, j)
 
+def _plan_connections(lanes: dict[str, GraphLane], inter: set[str],
+                      lane_index: dict[str, tuple[str, int]]) -> tuple[list[PlanConnection], set[str]]:
+    """For every pair of road lanes joined through intersection lanes, the shortest such path as a
+    connection shaped by those lanes; also the intersection lanes that some connection carries."""
     best: dict[tuple[str, str], tuple[float, tuple[str, ...]]] = {}
     for a in lane_index:
         for path in _paths_through(lanes, a, inter, lane_index):
@@ -313,10 +342,7 @@ def plan_network(graph: LaneGraph, settings: NetSettings | None = None, group_la
             shape = np.concatenate([lanes[v].xy if n == 0 else lanes[v].xy[1:] for n, v in enumerate(via)])
             carried_via.update(via)
         connections.append(PlanConnection(ea, ia, eb, ib, via, shape))
-    stats["intersection_lanes_carried"] = len(carried_via)
-    stats["intersection_lanes_not_carried"] = len(inter) - len(carried_via)
-    stats["junction_nodes"] = sum(n.is_junction for n in nodes.values())
-    return NetworkPlan(nodes, edges, connections, lane_index, lanes, stats)
+    return connections, carried_via
 
 
 def _paths_through(lanes: dict[str, GraphLane], start: str, inter: set[str], road: dict[str, tuple[str, int]],

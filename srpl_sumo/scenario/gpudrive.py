@@ -36,7 +36,7 @@ from ._common import (
     series,
 )
 from .errors import ScenarioError
-from .model import Lane, LaneType, MapData, Polyline, Scenario
+from .model import Lane, LaneType, MapData, Polyline, Scenario, Track
 from .scenarionet import make_light, polyline_group
 
 _TYPE_NAMES = {"vehicle": "VEHICLE", "pedestrian": "PEDESTRIAN", "cyclist": "CYCLIST"}
@@ -86,6 +86,7 @@ def _heading_in_degrees(headings: list[np.ndarray], velocities: list[np.ndarray]
 
 
 def scenario_from_json(raw: Any, path: str) -> Scenario:
+    """One GPUDrive JSON scenario; refusals name the file and the field."""
     if not isinstance(raw, Mapping):
         raise ScenarioError(path, "scenario", f"expected a JSON object at the top, got {type(raw).__name__}")
     objects = require(raw, "objects", path, "objects")
@@ -94,31 +95,57 @@ def scenario_from_json(raw: Any, path: str) -> Scenario:
         raise ScenarioError(path, "objects", "expected a non-empty list of objects")
     if not isinstance(roads, list):
         raise ScenarioError(path, "roads", f"expected a list, got {type(roads).__name__}")
-    steps = None
-    parsed = []
+    tracks, steps, degrees = _tracks(objects, path)
+    md = raw.get("metadata") or {}
+    if not isinstance(md, Mapping):
+        raise ScenarioError(path, "metadata", f"expected an object, got {type(md).__name__}")
+    ego, by_rule = _ego(md, tracks, path)
+    map_data, stop_signs = _map(roads, path)
+    lights = _traffic_lights(raw.get("tl_states") or {}, steps, path)
+
+    metadata = {"source_format": "gpudrive", "name": raw.get("name"), "heading_unit": "deg" if degrees else "rad",
+                "stop_signs": stop_signs}
+    metadata.update({k: plain_value(md[k]) for k in ("objects_of_interest", "tracks_to_predict") if k in md})
+    scenario_id = raw.get("scenario_id") or os.path.splitext(str(raw.get("name") or os.path.basename(path)))[0]
+    return Scenario(
+        scenario_id=str(scenario_id), dataset="womd", dt_s=DEFAULT_DT_S, map=map_data,
+        tracks=tuple(tracks), ego_id=ego, source_path=path, ego_chosen_by_rule=by_rule,
+        traffic_lights=tuple(lights), metadata=metadata,
+    )
+
+
+def _object_series(o: Any, i: int, steps: int | None, path: str) -> tuple:
+    """(id, type, position, velocity, valid, heading, length, width) of `objects[i]`, all `steps` long
+    (`steps` None: the first object sets it)."""
+    field = f"objects[{i}]"
+    if not isinstance(o, Mapping):
+        raise ScenarioError(path, field, f"expected an object, got {type(o).__name__}")
+    pos = _points(require(o, "position", path, f"{field}.position"), path, f"{field}.position")
+    steps = len(pos) if steps is None else steps
+    if len(pos) != steps or steps == 0:
+        raise ScenarioError(path, f"{field}.position", f"expected {steps} steps, got {len(pos)}")
+    vel_raw = o.get("velocity")
+    vel = np.zeros((steps, 2)) if vel_raw is None else _points(vel_raw, path, f"{field}.velocity")
+    if len(vel) != steps:
+        raise ScenarioError(path, f"{field}.velocity", f"expected {steps} steps, got {len(vel)}")
+    valid = bool_series(require(o, "valid", path, f"{field}.valid"), steps, path, f"{field}.valid")
+    heading = series(require(o, "heading", path, f"{field}.heading"), steps, path, f"{field}.heading")
+    kind = require(o, "type", path, f"{field}.type")
+    if not isinstance(kind, str):
+        raise ScenarioError(path, f"{field}.type", f"expected a str, got {type(kind).__name__}")
+    tid = o.get("id", i)
+    if isinstance(tid, bool) or not isinstance(tid, (int, str)):
+        raise ScenarioError(path, f"{field}.id", f"expected an int or str id, got {type(tid).__name__}")
+    return (str(tid), kind, pos, vel, valid, heading, series(o.get("length", 0.0), steps, path, f"{field}.length"),
+            series(o.get("width", 0.0), steps, path, f"{field}.width"))
+
+
+def _tracks(objects: list, path: str) -> tuple[list[Track], int, bool]:
+    """The tracks, the step count and whether the file's headings are in degrees (decided over all objects)."""
+    parsed, steps = [], None
     for i, o in enumerate(objects):
-        field = f"objects[{i}]"
-        if not isinstance(o, Mapping):
-            raise ScenarioError(path, field, f"expected an object, got {type(o).__name__}")
-        pos = _points(require(o, "position", path, f"{field}.position"), path, f"{field}.position")
-        steps = len(pos) if steps is None else steps
-        if len(pos) != steps or steps == 0:
-            raise ScenarioError(path, f"{field}.position", f"expected {steps} steps, got {len(pos)}")
-        vel_raw = o.get("velocity")
-        vel = np.zeros((steps, 2)) if vel_raw is None else _points(vel_raw, path, f"{field}.velocity")
-        if len(vel) != steps:
-            raise ScenarioError(path, f"{field}.velocity", f"expected {steps} steps, got {len(vel)}")
-        valid = bool_series(require(o, "valid", path, f"{field}.valid"), steps, path, f"{field}.valid")
-        heading = series(require(o, "heading", path, f"{field}.heading"), steps, path, f"{field}.heading")
-        kind = require(o, "type", path, f"{field}.type")
-        if not isinstance(kind, str):
-            raise ScenarioError(path, f"{field}.type", f"expected a str, got {type(kind).__name__}")
-        tid = o.get("id", i)
-        if isinstance(tid, bool) or not isinstance(tid, (int, str)):
-            raise ScenarioError(path, f"{field}.id", f"expected an int or str id, got {type(tid).__name__}")
-        parsed.append((str(tid), kind, pos, vel, valid, heading,
-                       series(o.get("length", 0.0), steps, path, f"{field}.length"),
-                       series(o.get("width", 0.0), steps, path, f"{field}.width")))
+        parsed.append(_object_series(o, i, steps, path))
+        steps = len(parsed[0][2])
     if len({p[0] for p in parsed}) != len(parsed):
         raise ScenarioError(path, "objects.id", "duplicate object ids")
     degrees = _heading_in_degrees([p[5][p[4]] for p in parsed], [p[3][p[4]] for p in parsed])
@@ -128,21 +155,24 @@ def scenario_from_json(raw: Any, path: str) -> Scenario:
         h = (h + math.pi) % (2 * math.pi) - math.pi
         tracks.append(make_track(tid, object_type(_TYPE_NAMES.get(kind.lower(), kind)), pos[:, 0], pos[:, 1], h,
                                  vel[:, 0], vel[:, 1], valid, length, width))
+    return tracks, steps, degrees
 
-    md = raw.get("metadata") or {}
-    if not isinstance(md, Mapping):
-        raise ScenarioError(path, "metadata", f"expected an object, got {type(md).__name__}")
+
+def _ego(md: Mapping, tracks: list[Track], path: str) -> tuple[str, bool]:
+    """The ego's id (the logged SDC, else chosen by rule) and whether it was chosen by rule."""
     sdc = md.get("sdc_track_index")
     if sdc is None:
         ego = choose_ego(tracks)
         if ego is None:
             raise ScenarioError(path, "objects", "missing ego: no sdc_track_index and no vehicle to choose")
-        by_rule = True
-    else:
-        if isinstance(sdc, bool) or not isinstance(sdc, int) or not 0 <= sdc < len(tracks):
-            raise ScenarioError(path, "metadata.sdc_track_index", f"expected an index below {len(tracks)}, got {sdc!r}")
-        ego, by_rule = tracks[sdc].id, False
+        return ego, True
+    if isinstance(sdc, bool) or not isinstance(sdc, int) or not 0 <= sdc < len(tracks):
+        raise ScenarioError(path, "metadata.sdc_track_index", f"expected an index below {len(tracks)}, got {sdc!r}")
+    return tracks[sdc].id, False
 
+
+def _map(roads: list, path: str) -> tuple[MapData, list[dict]]:
+    """Lanes (without connectivity: the format has none), road edges and lines, crosswalks, stop signs."""
     lanes, groups, stop_signs = [], {"road_edge": [], "road_line": [], "crosswalk": [], "other": []}, []
     for i, r in enumerate(roads):
         field = f"roads[{i}]"
@@ -163,11 +193,17 @@ def scenario_from_json(raw: Any, path: str) -> Scenario:
                               has_connectivity=False))
         else:
             groups[polyline_group(kind)].append(Polyline(id=rid, kind=kind, points=pts))
+    map_data = MapData(lanes=tuple(lanes), road_edges=tuple(groups["road_edge"]),
+                       road_lines=tuple(groups["road_line"]), crosswalks=tuple(groups["crosswalk"]),
+                       other_areas=tuple(groups["other"]))
+    return map_data, stop_signs
 
-    lights = []
-    tl = raw.get("tl_states") or {}
+
+def _traffic_lights(tl: Any, steps: int, path: str) -> list:
+    """One light per controlled lane, its state at every step ('unknown' where the file has none)."""
     if not isinstance(tl, Mapping):
         raise ScenarioError(path, "tl_states", f"expected an object, got {type(tl).__name__}")
+    lights = []
     for lane_id, s in tl.items():
         field = f"tl_states[{lane_id}]"
         if not isinstance(s, Mapping) or not isinstance(s.get("state"), list):
@@ -183,15 +219,4 @@ def scenario_from_json(raw: Any, path: str) -> Scenario:
         if isinstance(s.get("x"), list) and isinstance(s.get("y"), list) and s["x"] and s["y"]:
             stop = [s["x"][0], s["y"][0]]
         lights.append(make_light(str(lane_id), stop, states, steps, path, field))
-
-    metadata = {"source_format": "gpudrive", "name": raw.get("name"), "heading_unit": "deg" if degrees else "rad",
-                "stop_signs": stop_signs}
-    metadata.update({k: plain_value(md[k]) for k in ("objects_of_interest", "tracks_to_predict") if k in md})
-    scenario_id = raw.get("scenario_id") or os.path.splitext(str(raw.get("name") or os.path.basename(path)))[0]
-    return Scenario(
-        scenario_id=str(scenario_id), dataset="womd", dt_s=DEFAULT_DT_S,
-        map=MapData(lanes=tuple(lanes), road_edges=tuple(groups["road_edge"]), road_lines=tuple(groups["road_line"]),
-                    crosswalks=tuple(groups["crosswalk"]), other_areas=tuple(groups["other"])),
-        tracks=tuple(tracks), ego_id=ego, source_path=path, ego_chosen_by_rule=by_rule,
-        traffic_lights=tuple(lights), metadata=metadata,
-    )
+    return lights

@@ -302,14 +302,38 @@ def _state_array(states, name: str) -> np.ndarray:
 
 
 def scenario_from_proto(msg, path: str, index: int = 0) -> Scenario:
+    """The model of one parsed WOMD `Scenario` message (record `index` of the file at `path`)."""
     rec = f"record[{index}]"
     fname = {a.number: a.name for a in msg.srpl_feature_ids}
-    tname = {a.number: a.name for a in msg.srpl_track_ids}
 
     def fid(n: int) -> str:
         return fname.get(n, str(n))
 
     steps = len(msg.timestamps_seconds)
+    tracks = _tracks_from_proto(msg, steps, path, rec)
+    if not msg.HasField("sdc_track_index") or not 0 <= msg.sdc_track_index < len(tracks):
+        raise ScenarioError(path, f"{rec}.sdc_track_index", f"missing ego (index {msg.sdc_track_index} of {len(tracks)})")
+    map_data, stop_signs = _map_from_proto(msg, fid, path, rec)
+    lights = _lights_from_proto(msg, fid, steps)
+    if msg.HasField("srpl_dt_s"):
+        dt = msg.srpl_dt_s
+    elif steps >= 2:
+        dt = round(float(np.median(np.diff(np.array(msg.timestamps_seconds)))), 3) or DEFAULT_DT_S
+    else:
+        dt = DEFAULT_DT_S
+    metadata = {"source_format": "womd_tfrecord", "record_index": index, "stop_signs": stop_signs,
+                "current_time_index": msg.current_time_index}
+    return Scenario(
+        scenario_id=msg.scenario_id or f"{path}#{index}",
+        dataset=msg.srpl_dataset if msg.HasField("srpl_dataset") else "womd", dt_s=dt, map=map_data,
+        tracks=tuple(tracks), ego_id=tracks[msg.sdc_track_index].id, source_path=path,
+        ego_chosen_by_rule=msg.srpl_ego_chosen_by_rule, traffic_lights=lights, metadata=metadata,
+    )
+
+
+def _tracks_from_proto(msg, steps: int, path: str, rec: str) -> list[Track]:
+    """One track per proto track, each with a state per timestamp (the extension fields take precedence)."""
+    tname = {a.number: a.name for a in msg.srpl_track_ids}
     tracks = []
     for i, tr in enumerate(msg.tracks):
         field = f"{rec}.tracks[{i}]"
@@ -323,33 +347,40 @@ def scenario_from_proto(msg, path: str, index: int = 0) -> Scenario:
             valid=np.array([s.valid for s in st], dtype=bool), length=_state_array(st, "length"),
             width=_state_array(st, "width"),
         ))
-    if not msg.HasField("sdc_track_index") or not 0 <= msg.sdc_track_index < len(tracks):
-        raise ScenarioError(path, f"{rec}.sdc_track_index", f"missing ego (index {msg.sdc_track_index} of {len(tracks)})")
+    return tracks
+
+
+def _lane_from_proto(lc, i: str, fid, path: str, rec: str) -> Lane:
+    """A lane feature: widths and speed limit from the extension fields, else WOMD's mph or the defaults."""
+    center = _points(lc.polyline)
+    width = np.array(lc.srpl_width, dtype=np.float64) if len(lc.srpl_width) else np.full(len(center), DEFAULT_LANE_WIDTH_M)
+    if len(width) != len(center):
+        raise ScenarioError(path, f"{rec}.map_features[{i}].lane.srpl_width", f"{len(width)} widths for {len(center)} points")
+    if lc.HasField("srpl_speed_limit_mps"):
+        speed = lc.srpl_speed_limit_mps
+    elif lc.speed_limit_mph > 0 and math.isfinite(lc.speed_limit_mph):
+        speed = lc.speed_limit_mph * MPH_TO_MPS
+    else:
+        speed = DEFAULT_SPEED_LIMIT_MPS
+    return Lane(
+        id=i, centerline=center, width=width, speed_limit_mps=speed,
+        lane_type=_LANE_BACK.get(lc.type, LaneType.UNKNOWN),
+        entry_lanes=tuple(fid(n) for n in lc.entry_lanes), exit_lanes=tuple(fid(n) for n in lc.exit_lanes),
+        left_neighbors=tuple(fid(n.feature_id) for n in lc.left_neighbors),
+        right_neighbors=tuple(fid(n.feature_id) for n in lc.right_neighbors),
+        is_intersection=lc.interpolating, polygon=_points(lc.srpl_polygon) if len(lc.srpl_polygon) else None,
+        has_connectivity=not lc.srpl_no_connectivity,
+    )
+
+
+def _map_from_proto(msg, fid, path: str, rec: str) -> tuple[MapData, list[dict]]:
+    """Lanes, road edges and lines, crosswalks and other areas, and stop signs of the map features."""
     lanes, edges, lines, crosswalks, others, stop_signs = [], [], [], [], [], []
     for f in msg.map_features:
         which = f.WhichOneof("feature_data")
         i = fid(f.id)
         if which == "lane":
-            lc = f.lane
-            center = _points(lc.polyline)
-            width = np.array(lc.srpl_width, dtype=np.float64) if len(lc.srpl_width) else np.full(len(center), DEFAULT_LANE_WIDTH_M)
-            if len(width) != len(center):
-                raise ScenarioError(path, f"{rec}.map_features[{i}].lane.srpl_width", f"{len(width)} widths for {len(center)} points")
-            if lc.HasField("srpl_speed_limit_mps"):
-                speed = lc.srpl_speed_limit_mps
-            elif lc.speed_limit_mph > 0 and math.isfinite(lc.speed_limit_mph):
-                speed = lc.speed_limit_mph * MPH_TO_MPS
-            else:
-                speed = DEFAULT_SPEED_LIMIT_MPS
-            lanes.append(Lane(
-                id=i, centerline=center, width=width, speed_limit_mps=speed,
-                lane_type=_LANE_BACK.get(lc.type, LaneType.UNKNOWN),
-                entry_lanes=tuple(fid(n) for n in lc.entry_lanes), exit_lanes=tuple(fid(n) for n in lc.exit_lanes),
-                left_neighbors=tuple(fid(n.feature_id) for n in lc.left_neighbors),
-                right_neighbors=tuple(fid(n.feature_id) for n in lc.right_neighbors),
-                is_intersection=lc.interpolating, polygon=_points(lc.srpl_polygon) if len(lc.srpl_polygon) else None,
-                has_connectivity=not lc.srpl_no_connectivity,
-            ))
+            lanes.append(_lane_from_proto(f.lane, i, fid, path, rec))
         elif which == "road_edge":
             e = f.road_edge
             kind = e.srpl_kind if e.HasField("srpl_kind") else _EDGE_KINDS[e.type] if e.type < len(_EDGE_KINDS) else _EDGE_KINDS[0]
@@ -366,6 +397,13 @@ def scenario_from_proto(msg, path: str, index: int = 0) -> Scenario:
             pos = f.stop_sign.position
             stop_signs.append({"id": i, "lane_ids": [fid(n) for n in f.stop_sign.lane],
                                "position": [pos.x, pos.y] if f.stop_sign.HasField("position") else None})
+    map_data = MapData(lanes=tuple(lanes), road_edges=tuple(edges), road_lines=tuple(lines),
+                       crosswalks=tuple(crosswalks), other_areas=tuple(others))
+    return map_data, stop_signs
+
+
+def _lights_from_proto(msg, fid, steps: int) -> tuple[dict, ...]:
+    """One light per controlled lane, its state at every step ('unknown' where the log has none)."""
     lights: dict[str, dict] = {}
     for step, dms in enumerate(msg.dynamic_map_states[:steps]):
         for ls in dms.lane_states:
@@ -375,20 +413,4 @@ def scenario_from_proto(msg, path: str, index: int = 0) -> Scenario:
                 lights[lane] = {"lane_id": lane, "stop_point": sp, "states": ["unknown"] * steps}
             name = MESSAGES["TrafficSignalLaneState"].State.Name(ls.state) if ls.state in range(9) else "unknown"
             lights[lane]["states"][step] = light_state(name)
-    if msg.HasField("srpl_dt_s"):
-        dt = msg.srpl_dt_s
-    elif steps >= 2:
-        dt = round(float(np.median(np.diff(np.array(msg.timestamps_seconds)))), 3) or DEFAULT_DT_S
-    else:
-        dt = DEFAULT_DT_S
-    metadata = {"source_format": "womd_tfrecord", "record_index": index, "stop_signs": stop_signs,
-                "current_time_index": msg.current_time_index}
-    return Scenario(
-        scenario_id=msg.scenario_id or f"{path}#{index}",
-        dataset=msg.srpl_dataset if msg.HasField("srpl_dataset") else "womd", dt_s=dt,
-        map=MapData(lanes=tuple(lanes), road_edges=tuple(edges), road_lines=tuple(lines), crosswalks=tuple(crosswalks),
-                    other_areas=tuple(others)),
-        tracks=tuple(tracks), ego_id=tracks[msg.sdc_track_index].id, source_path=path,
-        ego_chosen_by_rule=msg.srpl_ego_chosen_by_rule,
-        traffic_lights=tuple({**v, "states": tuple(v["states"])} for v in lights.values()), metadata=metadata,
-    )
+    return tuple({**v, "states": tuple(v["states"])} for v in lights.values())
