@@ -171,7 +171,7 @@ PRESETS: dict[str, MatrixSpec] = {
                          "s2c": {"hidden": (32, 32), "updates_per_epoch": 5, "min_buffer_size": 100}},
         robustness_sigmas=(0.0, 0.1), robustness_scenarios=2, stabilisation_sigmas=(0.01, 0.1),
         stabilisation_observations=20, stabilisation_repeats=3),
-    # default: all ten agents on both synthetic sets, one seed, budgets that fit 30 minutes on 2 cores
+    # default: all ten agents on both synthetic sets, one seed, budgets sized for 30 minutes on 2 cores
     "quick": MatrixSpec(
         name="quick", datasets=_datasets(20, 20), seeds=(0,), total_steps=60_000, steps_per_epoch=2_000,
         hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}},
@@ -186,9 +186,9 @@ PRESETS: dict[str, MatrixSpec] = {
 }
 """Named matrices; `benchmarks/run_matrix.py --preset NAME` narrows them with its flags.
 
-- smoke (tests, ~1 min on 2 cores): PPOLag x {base, SRPL} x 2 synthetic sets (3 train / 2 val), 600
+- smoke (tests): PPOLag x {base, SRPL} x 2 synthetic sets (3 train / 2 val), 600
   steps, (32, 32) networks, sigma {0, 0.1}, 20 stabilisation observations: 21 cells.
-- quick (default, about 15-20 min on 2 quiet cores): all ten agents x 2 synthetic sets (20 train / 20 val), one
+- quick (default; its wall time is in DESIGN.md): all ten agents x 2 synthetic sets (20 train / 20 val), one
   seed, 60,000 steps of 2,000 per epoch, (128, 128) networks, all six sigmas on 10 scenarios, 100
   stabilisation observations: 135 cells.
 - paper: the study's protocol, 3.84 M steps, 4 seeds, 5,000 / 1,000 scenarios, [512, 256, 128],

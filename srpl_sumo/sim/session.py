@@ -44,16 +44,14 @@ class SumoOptions:
     """SUMO's checks before inserting a vehicle: all but `junction` and `speedLimit`. Reactive vehicles
     follow logged speeds and ignore right of way (the log holds when each crossed), so SUMO refusing a
     logged vehicle that could not stop for a junction, or that drives faster than a lane ahead allows
-    ("slow lane ahead"), only turned it into a replayed one and printed an error per episode. Measured:
-    on the 18 real scenarios dropping `junction` took fallbacks to replay from 51 to 37 of 272 reactive
-    vehicles; on 12 synthetic scenarios dropping `speedLimit` took refusals from 3 to 0; the expert's SR
-    and cost are unchanged by both."""
+    ("slow lane ahead"), only turned it into a replayed one and printed an error per episode. Dropping
+    both cut such fallbacks and left the expert's SR and cost unchanged (figures in DESIGN.md)."""
     extra_args: tuple[str, ...] = ()
     """Further `--option value` arguments appended verbatim (argument list, never a shell string)."""
     warm_reset: bool = True
     """Loading the scenario that is in memory already clears it instead (every vehicle unsubscribed and
-    removed, one empty step) and the new episode runs on from there: an env reset of 1.3-1.8 ms instead
-    of 17-26 ms for loading the real nets again (`benchmarks/bench_env.py`, cold / warm reset column).
+    removed, one empty step) and the new episode runs on from there: a reset several times faster than
+    loading the real nets again (`benchmarks/bench_env.py`, cold / warm reset column; figures in DESIGN.md).
     Nothing in the co-simulation reads SUMO's clock or draws from its RNG (sigma 0, speedDev 0, given
     departures), and episodes are bit-identical to ones after a full load (tests/sim/test_warm_reset.py). SUMO's own `simulation.loadState` is not used: it rewinds the
     clock, and SUMO's per-edge memory of failed insertions (keyed by time) then refuses vehicles that a

@@ -15,9 +15,8 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 def adam(params, lr: float) -> torch.optim.Adam:
     """Adam with torch's fused kernel where the device has one (CPU since torch 2.4), else the reference loop.
 
-    On one core a step of a [512, 256, 128] critic took 0.38-0.45 ms fused against 0.70 ms, and a PPO
-    minibatch of 64 7.2-7.3 ms against 8.9 ms (`benchmarks/bench_update.py`). Results differ from the
-    reference loop only by float rounding.
+    The fused step is the faster on CPU (`benchmarks/bench_update.py`; figures in DESIGN.md). Results differ
+    from the reference loop only by float rounding.
     """
     params = list(params)
     try:
