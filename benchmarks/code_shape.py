@@ -2,7 +2,8 @@
 
 Run `python benchmarks/code_shape.py [ROOT] [--top N]` (ROOT defaults to srpl_sumo/). The budgets are
 DESIGN.md's: no module over 600 lines, no function over 80 lines. Nesting counts the control-flow
-blocks (if/for/while/with/try/match) that enclose a statement inside one function.
+blocks (if/for/while/with/try/match) that enclose a statement inside one function; an `elif` counts as
+a branch of its `if`, not as a block inside it.
 """
 
 from __future__ import annotations
@@ -21,13 +22,19 @@ _FUNCS = (ast.FunctionDef, ast.AsyncFunctionDef)
 
 
 def _depth(node: ast.AST, level: int = 0) -> int:
-    """Deepest block nesting below `node`, not descending into nested functions or classes."""
-    deepest = level
-    for child in ast.iter_child_nodes(node):
-        if isinstance(child, (*_FUNCS, ast.ClassDef, ast.Lambda)):
-            continue
-        deepest = max(deepest, _depth(child, level + isinstance(child, _BLOCKS)))
-    return deepest
+    """Deepest block nesting at or below `node`, `level` blocks enclosing it; nested functions and classes
+    count on their own, and an `elif` is a branch of its `if`, not a block inside it."""
+    if isinstance(node, (*_FUNCS, ast.ClassDef, ast.Lambda)):
+        return level
+    if not isinstance(node, _BLOCKS):
+        return max([level] + [_depth(c, level) for c in ast.iter_child_nodes(node)])
+    inner = level + 1
+    if not isinstance(node, ast.If):
+        return max([inner] + [_depth(c, inner) for c in ast.iter_child_nodes(node)])
+    deepest = max([inner, _depth(node.test, inner)] + [_depth(c, inner) for c in node.body])
+    if len(node.orelse) == 1 and isinstance(node.orelse[0], ast.If):
+        return max(deepest, _depth(node.orelse[0], level))
+    return max([deepest] + [_depth(c, inner) for c in node.orelse])
 
 
 def _functions(tree: ast.AST, prefix: str = ""):
@@ -50,7 +57,7 @@ def measure(root: Path) -> tuple[list[tuple[int, str]], list[tuple[int, str]], l
         for name, node in _functions(ast.parse(text, filename=str(path))):
             where = f"{rel}:{node.lineno} {name}"
             funcs.append((node.end_lineno - node.lineno + 1, where))
-            nesting.append((_depth(node), where))
+            nesting.append((max([0] + [_depth(c) for c in node.body]), where))
     return funcs, modules, nesting
 
 
