@@ -168,8 +168,12 @@ class SyntheticParams:
     ego_limit_max_mps: float = 22.0
     """Lanes of the ego's route get a limit of at least its top speed (plus the margin, up to this)."""
 
-    # vehicles (parked and moving)
+    # objects' validity: a cut start or end removes from this many steps up to half the scenario
+    validity_cut_min_steps: int = 3
     min_valid_steps: int = 5
+    """A candidate with fewer valid steps than this is dropped."""
+
+    # vehicles (parked and moving)
     car_length_range_m: Range = (4.0, 5.3)
     car_width_range_m: Range = (1.75, 2.05)
     parked_node_clearance_m: float = 6.0

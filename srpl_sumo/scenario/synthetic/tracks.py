@@ -69,11 +69,11 @@ class TrackBuilder:
 
     def _validity(self, p_cut: float) -> np.ndarray:
         """Real logs lose objects: a late start or an early end (occlusion, leaving sensor range)."""
-        valid = np.ones(self.T, bool)
+        valid, lo = np.ones(self.T, bool), P.validity_cut_min_steps
         if self.rng.random() < p_cut:
-            valid[: int(self.rng.integers(3, self.T // 2))] = False
+            valid[: int(self.rng.integers(lo, self.T // 2))] = False
         if self.rng.random() < p_cut:
-            valid[self.T - int(self.rng.integers(3, self.T // 2)) :] = False
+            valid[self.T - int(self.rng.integers(lo, self.T // 2)) :] = False
         return valid
 
     # -- the ego ------------------------------------------------------------------------------------
