@@ -122,9 +122,10 @@ class Path:
     kappa: np.ndarray
 
     @classmethod
-    def of(cls, lanes: list[str], geometry: dict) -> Path:
-        """The route `lanes`; `geometry[lane_id]` is (centreline, heading, curvature, length)."""
-        geo = [geometry[lid].geometry() for lid in lanes]
+    def of(cls, lanes: list[str], drafts: dict) -> Path:
+        """The route `lanes` joined end to end; `drafts[lane_id].geometry()` gives each lane's centreline,
+        heading, curvature and length."""
+        geo = [drafts[lid].geometry() for lid in lanes]
         cut = [slice(None)] + [slice(1, None)] * (len(geo) - 1)
         xy = np.concatenate([g[0][c] for g, c in zip(geo, cut)])
         heading = np.unwrap(np.concatenate([g[1][c] for g, c in zip(geo, cut)]))
