@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -13,97 +12,20 @@ import gymnasium as gym
 import numpy as np
 
 from ..scenario.model import Scenario
-from ..sim.ego import BicycleModel, EgoParams, EgoState
-from ..sim.geometry import box_circles, box_corners, boxes_overlap, wrap_angle
-from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
-from ..sim.session import SimulationError, SumoOptions, SumoSession, TraCIException
-from ..sim.traffic import (KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, LoggedObjects,
-                           ReactivePlan, SumoEgo, reactive_plans)
-from .reference import ReferencePath
-from .reward import RewardConfig, reward_terms, step_cost
+from ..sim.ego import BicycleModel, EgoState
+from ..sim.geometry import box_circles, box_corners, boxes_overlap
+from ..sim.sensors import Lidar
+from ..sim.session import SimulationError, SumoSession, TraCIException
+from ..sim.traffic import (KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame,
+                           SumoEgo)
+from .config import EGO_CONTROLS, DrivingConfig
+from .episode import EpisodeState, StepEvents, StepOutcome
+from .prepare import MIN_ROUTE_M, PreparedScenario, prepare_scenario
+from .reward import reward_terms, step_cost
 
-EGO_CONTROLS = ("policy", "log_replay")
-MIN_ROUTE_M = 1.0
+__all__ = ["DrivingConfig", "EGO_CONTROLS", "MIN_ROUTE_M", "PreparedScenario", "ScenarioDrivingEnv"]
+
 SAMPLINGS = ("random", "sequential")
-
-
-@dataclass(frozen=True)
-class DrivingConfig:
-    """Everything that shapes an episode besides the scenario and the traffic mode."""
-
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    """Reward and cost weights (the study's by default)."""
-    ego: EgoParams = field(default_factory=EgoParams)
-    """Ego limits; length, width and wheelbase are replaced by the logged ego's footprint."""
-    ego_control: str = "policy"
-    """`policy`: the action drives the bicycle model; `log_replay`: the ego follows its log, action ignored
-    (the Expert row)."""
-    horizon_factor: float = 1.5
-    """Truncation after `horizon_factor` x the ego's logged steps (50 % slack to finish a slower drive)."""
-    success_route_completion: float = 0.95
-    """Success (and termination) once route completion reaches this."""
-    terminate_on_out_of_road: bool = True
-    """End the episode when the ego leaves the drivable area."""
-    terminate_on_crash: bool = False
-    """End the episode on a crash (the cost is paid either way)."""
-    out_of_road_corners: int = 1
-    """Out of road when at least this many of the 4 footprint corners lie outside the drivable area."""
-    lidar: RangeSensorConfig = field(default_factory=lambda: RangeSensorConfig(120, 50.0))
-    """Lidar to objects."""
-    side_detector: RangeSensorConfig = field(default_factory=lambda: RangeSensorConfig(12, 50.0))
-    """Side detector to the drivable-area boundary."""
-    num_waypoints: int = 10
-    """Future reference points in the observation."""
-    waypoint_spacing_m: float = 5.0
-    """Arc-length spacing of those points along the reference path (10 x 5 m = 50 m ahead)."""
-    lateral_scale_m: float = 5.0
-    """Lateral offset observed as 0.5 + 0.5 * clip(offset / scale, -1, 1)."""
-    sumo: SumoOptions = field(default_factory=SumoOptions)
-    """SUMO command-line options."""
-    sumo_seed: int = 0
-    """SUMO runs scenario i with seed `sumo_seed + i`: an episode is a function of scenario and actions."""
-    on_route_lateral_m: float = 1.0
-    """Within this distance of its logged path the SUMO ego is matched onto its own route (fast)."""
-
-    def __post_init__(self) -> None:
-        if self.ego_control not in EGO_CONTROLS:
-            raise ValueError(f"ego_control: must be one of {EGO_CONTROLS}, got {self.ego_control!r}")
-        if not self.horizon_factor >= 1.0:
-            raise ValueError(f"horizon_factor: must be >= 1, got {self.horizon_factor}")
-        if not 0.0 < self.success_route_completion <= 1.0:
-            raise ValueError(f"success_route_completion: must be in (0, 1], got {self.success_route_completion}")
-        if self.out_of_road_corners not in (1, 2, 3, 4):
-            raise ValueError(f"out_of_road_corners: must be 1..4, got {self.out_of_road_corners}")
-        if self.num_waypoints < 1 or not self.waypoint_spacing_m > 0:
-            raise ValueError("num_waypoints/waypoint_spacing_m: need >= 1 waypoint and a spacing > 0")
-        if not self.lateral_scale_m > 0:
-            raise ValueError(f"lateral_scale_m: must be > 0, got {self.lateral_scale_m}")
-
-    @property
-    def obs_dim(self) -> int:
-        return self.lidar.num_beams + self.side_detector.num_beams + 4 + 2 * self.num_waypoints
-
-
-@dataclass
-class PreparedScenario:
-    """A scenario made ready for episodes once per worker: converted network, arrays, indexes."""
-
-    scenario: Scenario
-    converted: Any
-    objects: LoggedObjects
-    plans: list[ReactivePlan]
-    reference: ReferencePath
-    ego_params: EgoParams
-    ego_log: np.ndarray  # (T_e, 4) x, y, heading, speed over the ego's valid steps
-    first_step: int
-    side: SideDetector
-    horizon_steps: int
-    route_files: list[str]
-    ego_route_id: str | None
-
-    @property
-    def ego_radius_m(self) -> float:
-        return 0.5 * math.hypot(self.ego_params.length_m, self.ego_params.width_m)
 
 
 class ScenarioDrivingEnv(gym.Env):
@@ -182,6 +104,7 @@ class ScenarioDrivingEnv(gym.Env):
         self._wp_offsets = cfg.waypoint_spacing_m * np.arange(1, cfg.num_waypoints + 1)
         self._wp_scale = cfg.waypoint_spacing_m * cfg.num_waypoints
         self.prep: PreparedScenario | None = None
+        self.ep: EpisodeState | None = None
         self.timings = {"sumo_s": 0.0, "sensors_s": 0.0, "steps": 0}
 
     # ------------------------------------------------------------------ scenarios
@@ -198,7 +121,7 @@ class ScenarioDrivingEnv(gym.Env):
                 from ..scenario import load  # lazy: readers are only needed for file inputs
 
                 scenario = load(scenario)
-            prep = _prepare(scenario, self.cache_root, self.config)
+            prep = prepare_scenario(scenario, self.cache_root, self.config)
             self._prepared[index] = prep
         return prep
 
@@ -241,101 +164,117 @@ class ScenarioDrivingEnv(gym.Env):
     def _start_episode(self, index: int) -> tuple[np.ndarray, dict]:
         prep = self.prepare(index)
         self.prep = prep
-        cfg = self.config
-        sumo_seed = (cfg.sumo_seed + index) % (2**31 - 1)
+        sumo_seed = (self.config.sumo_seed + index) % (2**31 - 1)
         x0, y0, h0, v0 = prep.ego_log[0]
         self.ego = BicycleModel(prep.ego_params, EgoState(x0, y0, h0, min(v0, prep.ego_params.max_speed_mps)))
+        s_m, lat_m, ref_heading = prep.reference.project(x0, y0, 0.0)
+        self.ep = EpisodeState(index, sumo_seed, s_m, lat_m, ref_heading, s_max_m=max(s_m, 0.0))
         self.traffic = BackgroundTraffic(prep.objects, prep.plans, self.traffic_mode)
-        self._s_m, self._lat_m, self._ref_heading = prep.reference.project(x0, y0, 0.0)
         self._use_sumo = self.traffic_mode == "reactive"
         if self._use_sumo:  # replay needs no SUMO: nothing in it reacts to anything
-            self.session.load(prep.converted.net_file, prep.route_files, sumo_seed,
-                              scenario=prep.scenario.scenario_id)
-            self.sumo_ego = SumoEgo(self.session, prep.ego_route_id, prep.ego_params.length_m,
-                                    prep.ego_params.width_m)
-            self.traffic.start(self.session)
-            self._place_ego()
-            self.session.step()  # inserts the step-0 vehicles; SUMO time 0.1 s is log step first_step
-        self.t = 0
-        self._s_max_m = max(self._s_m, 0.0)
-        self._ep = {"reward": 0.0, "cost": 0.0, "crash_steps": 0, "out_of_road": False, "length": 0}
-        frame = self.traffic.frame(prep.first_step)
-        obs = self._observe(frame)
+            self._start_sumo(prep, sumo_seed)
+        obs = self._observe(self.traffic.frame(prep.first_step))
         info = {"scenario_id": prep.scenario.scenario_id, "scenario_index": index, "sumo_seed": sumo_seed,
                 "route_completion": self.route_completion, "cost": 0.0}
         return obs, info
 
+    def _start_sumo(self, prep: PreparedScenario, sumo_seed: int) -> None:
+        self.session.load(prep.converted.net_file, prep.route_files, sumo_seed, scenario=prep.scenario.scenario_id)
+        self.sumo_ego = SumoEgo(self.session, prep.ego_route_id, prep.ego_params.length_m, prep.ego_params.width_m)
+        self.traffic.start(self.session)
+        self._place_ego()
+        self.session.step()  # inserts the step-0 vehicles; SUMO time 0.1 s is log step first_step
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """advance the ego and the traffic -> measure the step's events -> judge them (outcome) ->
+        observe -> book-keep and report."""
         if self.prep is None:
             raise RuntimeError("step() before reset()")
-        prep, cfg = self.prep, self.config
-        self.t += 1
-        log_step = prep.first_step + self.t
-        if cfg.ego_control == "log_replay":
-            state = self._replay_pose(self.t)
-        else:
-            state = self.ego.step(np.asarray(action, dtype=np.float64).reshape(2))
-        sim_error = None
+        self.ep.t += 1
+        state = self._advance_ego(action)
         t0 = time.perf_counter()
+        frame, sim_error = self._advance_traffic()
+        t1 = time.perf_counter()
+        events = self._events(state, frame, sim_error)
+        outcome = self._outcome(events)
+        obs = self._observe(frame, state, events.heading_error_rad, events.circles)
+        t2 = time.perf_counter()
+        self.timings["sumo_s"] += t1 - t0
+        self.timings["sensors_s"] += t2 - t1
+        self.timings["steps"] += 1
+        self._record(events, outcome)
+        info = self._info(events, outcome, frame)
+        return obs, outcome.reward, outcome.terminated, outcome.truncated, info
+
+    # ------------------------------------------------------------------ the step's hooks, in order
+    def _advance_ego(self, action: np.ndarray) -> EgoState:
+        if self.config.ego_control == "log_replay":
+            return self._replay_pose(self.ep.t)
+        return self.ego.step(np.asarray(action, dtype=np.float64).reshape(2))
+
+    def _advance_traffic(self) -> tuple[ObjectFrame, str | None]:
+        """The traffic frame at this step; on a SUMO failure the logged frame and the error (the episode ends)."""
+        prep = self.prep
+        log_step = prep.first_step + self.ep.t
         try:
             if self._use_sumo:
                 self._place_ego()
                 self.traffic.before_step(log_step)
                 self.session.step()
-            frame = self.traffic.frame(log_step)
+            return self.traffic.frame(log_step), None
         except (SimulationError, TraCIException) as e:
             sim_error = str(e) if isinstance(e, SimulationError) else str(SimulationError(
                 prep.scenario.scenario_id, "traffic", e))
-            frame = prep.objects.frame(log_step, prep.objects.all_rows)
-        t1 = time.perf_counter()
+            return prep.objects.frame(log_step, prep.objects.all_rows), sim_error
 
-        s_prev = self._s_m
-        self._s_m, self._lat_m, self._ref_heading = prep.reference.project(state.x, state.y, s_prev)
-        progress = self._s_m - s_prev
-        self._s_max_m = max(self._s_max_m, self._s_m)
-        heading_error = _wrap(state.heading - self._ref_heading)
+    def _events(self, state: EgoState, frame: ObjectFrame, sim_error: str | None) -> StepEvents:
+        """Project the new pose on the reference, test it against objects and the drivable area."""
+        prep, ep = self.prep, self.ep
+        s_prev = ep.s_m
+        ep.s_m, ep.lat_m, ep.ref_heading = prep.reference.project(state.x, state.y, s_prev)
+        ep.s_max_m = max(ep.s_max_m, ep.s_m)
         ego_box = box_corners(state.x, state.y, state.heading, prep.ego_params.length_m, prep.ego_params.width_m)[0]
         circles = box_circles(frame.corners)
         hit = _crashes(ego_box, frame.corners, circles, prep.ego_radius_m)
-        crash = bool(hit.any())
         outside = int((~prep.converted.drivable.contains(ego_box)).sum())
-        out_of_road = outside >= cfg.out_of_road_corners
+        return StepEvents(progress_m=ep.s_m - s_prev, heading_error_rad=_wrap(state.heading - ep.ref_heading),
+                          lateral_m=ep.lat_m, crash=bool(hit.any()), hit=hit,
+                          out_of_road=outside >= self.config.out_of_road_corners,
+                          route_completion=self.route_completion, sim_error=sim_error, circles=circles)
 
-        rc = self.route_completion
-        success = rc >= cfg.success_route_completion
-        terminated = success or (out_of_road and cfg.terminate_on_out_of_road) or (crash and cfg.terminate_on_crash)
-        truncated = not terminated and (self.t >= prep.horizon_steps or sim_error is not None)
-        failed = (terminated and not success) or (truncated and sim_error is None)
-        terms = reward_terms(cfg.reward, progress, heading_error, self._lat_m, success, failed)
-        reward = float(sum(terms.values()))
-        cost = step_cost(cfg.reward, crash, out_of_road)
-        obs = self._observe(frame, state, heading_error, circles)
-        t2 = time.perf_counter()
-        self.timings["sumo_s"] += t1 - t0
-        self.timings["sensors_s"] += t2 - t1
-        self.timings["steps"] += 1
+    def _outcome(self, ev: StepEvents) -> StepOutcome:
+        cfg = self.config
+        success = ev.route_completion >= cfg.success_route_completion
+        terminated = success or (ev.out_of_road and cfg.terminate_on_out_of_road) or (ev.crash and cfg.terminate_on_crash)
+        truncated = not terminated and (self.ep.t >= self.prep.horizon_steps or ev.sim_error is not None)
+        failed = (terminated and not success) or (truncated and ev.sim_error is None)
+        terms = reward_terms(cfg.reward, ev.progress_m, ev.heading_error_rad, ev.lateral_m, success, failed)
+        return StepOutcome(terminated, truncated, success, terms, step_cost(cfg.reward, ev.crash, ev.out_of_road))
 
-        ep = self._ep
-        ep["reward"] += reward
-        ep["cost"] += cost
-        ep["crash_steps"] += int(crash)
-        ep["out_of_road"] = ep["out_of_road"] or out_of_road
-        ep["length"] += 1
-        hit_kinds = frame.kind[hit] if crash else ()
+    def _record(self, ev: StepEvents, outcome: StepOutcome) -> None:
+        ep = self.ep
+        ep.reward += outcome.reward
+        ep.cost += outcome.cost
+        ep.crash_steps += int(ev.crash)
+        ep.out_of_road = ep.out_of_road or ev.out_of_road
+        ep.length += 1
+
+    def _info(self, ev: StepEvents, outcome: StepOutcome, frame: ObjectFrame) -> dict[str, Any]:
+        hit_kinds = frame.kind[ev.hit] if ev.crash else ()
         info: dict[str, Any] = {
-            "cost": cost, "crash": crash, "out_of_road": out_of_road, "route_completion": rc,
-            "arrive_dest": success, **terms,
+            "cost": outcome.cost, "crash": ev.crash, "out_of_road": ev.out_of_road,
+            "route_completion": ev.route_completion, "arrive_dest": outcome.success, **outcome.terms,
             "crash_vehicle": KIND_VEHICLE in hit_kinds, "crash_human": KIND_HUMAN in hit_kinds,
             "crash_object": KIND_OBJECT in hit_kinds,
         }
-        if sim_error is not None:
-            info["simulation_error"] = sim_error
-        if terminated or truncated:
-            info["episode"] = {**ep, "route_completion": rc, "success": success,
-                               "scenario_id": prep.scenario.scenario_id}
-            if sim_error is not None:
+        if ev.sim_error is not None:
+            info["simulation_error"] = ev.sim_error
+        if outcome.terminated or outcome.truncated:
+            info["episode"] = {**self.ep.totals(), "route_completion": ev.route_completion,
+                               "success": outcome.success, "scenario_id": self.prep.scenario.scenario_id}
+            if ev.sim_error is not None:
                 self.session.close()  # the next reset starts a clean SUMO
-        return obs, reward, terminated, truncated, info
+        return info
 
     @property
     def route_completion(self) -> float:
@@ -344,9 +283,9 @@ class ScenarioDrivingEnv(gym.Env):
         prep = self.prep
         if prep is None:
             return 0.0
-        if prep.reference.length_m < MIN_ROUTE_M:
-            return float(min(self.t / max(len(prep.ego_log) - 1, 1), 1.0))
-        return float(min(self._s_max_m / prep.reference.length_m, 1.0))
+        if prep.parked:
+            return float(min(self.ep.t / max(len(prep.ego_log) - 1, 1), 1.0))
+        return float(min(self.ep.s_max_m / prep.reference.length_m, 1.0))
 
     def close(self) -> None:
         self.session.close()
@@ -364,7 +303,7 @@ class ScenarioDrivingEnv(gym.Env):
 
     def _place_ego(self) -> None:
         s = self.ego.state
-        near_route = abs(self._lat_m) < self.config.on_route_lateral_m  # last projection: one step old
+        near_route = abs(self.ep.lat_m) < self.config.on_route_lateral_m  # last projection: one step old
         self.sumo_ego.place(s.x, s.y, s.heading, s.speed_mps, on_route=near_route)
 
     def _observe(self, frame, state: EgoState | None = None, heading_error: float | None = None,
@@ -372,7 +311,7 @@ class ScenarioDrivingEnv(gym.Env):
         prep, cfg = self.prep, self.config
         s = state or self.ego.state
         if heading_error is None:
-            heading_error = _wrap(s.heading - self._ref_heading)
+            heading_error = _wrap(s.heading - self.ep.ref_heading)
         obs = np.empty(cfg.obs_dim)
         n_lidar, n_side = cfg.lidar.num_beams, cfg.side_detector.num_beams
         obs[:n_lidar] = self.lidar.scan(s.x, s.y, s.heading, frame.corners, circles)
@@ -384,8 +323,8 @@ class ScenarioDrivingEnv(gym.Env):
         obs[k] = 0.5 + 0.5 * s.steer_rad / p.max_steer_rad
         obs[k + 1] = 0.5 + 0.5 * heading_error / math.pi
         obs[k + 2] = s.speed_mps / p.max_speed_mps
-        obs[k + 3] = 0.5 + 0.5 * max(-1.0, min(1.0, self._lat_m / cfg.lateral_scale_m))
-        wx, wy = prep.reference.coords_at(self._s_m + self._wp_offsets)
+        obs[k + 3] = 0.5 + 0.5 * max(-1.0, min(1.0, self.ep.lat_m / cfg.lateral_scale_m))
+        wx, wy = prep.reference.coords_at(self.ep.s_m + self._wp_offsets)
         wx, wy = wx - s.x, wy - s.y
         c, sn = math.cos(s.heading), math.sin(s.heading)
         scale = 0.5 / self._wp_scale
@@ -436,38 +375,3 @@ def _scenario_sources(scenarios, synthetic, synthetic_count, synthetic_seed, sce
             else:
                 raise ValueError(f"{p}: scenarios: no such file or folder")
     return out
-
-
-def _reference(ego_log: np.ndarray) -> ReferencePath:
-    path = ReferencePath(ego_log[:, :2], float(ego_log[0, 2]))
-    if path.length_m < MIN_ROUTE_M:  # parked: jitter in the log would give random headings
-        path = ReferencePath(ego_log[:1, :2], float(ego_log[0, 2]))
-    return path
-
-
-def _prepare(scenario: Scenario, cache_root: Path, config: DrivingConfig) -> PreparedScenario:
-    from ..net import convert  # lazy: the network stage is only needed once per scenario
-
-    converted = convert(scenario, cache_root)
-    objects = LoggedObjects(scenario)
-    ego = scenario.ego
-    valid = np.flatnonzero(ego.valid & np.isfinite(ego.x) & np.isfinite(ego.y))
-    if len(valid) == 0:
-        raise ValueError(f"{scenario.source_path or scenario.scenario_id}: tracks[{ego.id}]: ego has no valid step")
-    first = int(valid[0])
-    last = int(valid[-1])
-    steps = np.arange(first, last + 1)
-    ok = ego.valid[steps]
-    ego_log = np.stack([np.interp(steps, steps[ok], a[steps][ok]) for a in (ego.x, ego.y)]
-                       + [np.interp(steps, steps[ok], np.unwrap(ego.heading[steps][ok])),
-                          np.interp(steps, steps[ok], ego.speed[steps][ok])], axis=1)
-    ego_log[:, 2] = wrap_angle(ego_log[:, 2])
-    params = config.ego.sized(ego.mean_length_m(), ego.mean_width_m())
-    route_file = getattr(converted, "route_file", None)
-    return PreparedScenario(
-        scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
-        reference=_reference(ego_log), ego_params=params, ego_log=ego_log, first_step=first,
-        side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
-        horizon_steps=int(math.ceil(config.horizon_factor * max(last - first, 1))),
-        route_files=[str(route_file)] if route_file else [], ego_route_id=getattr(converted, "ego_route_id", None) or None,
-    )

@@ -1,0 +1,69 @@
+"""What shapes an episode besides the scenario and the traffic mode: one frozen config."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..sim.ego import EgoParams
+from ..sim.sensors import RangeSensorConfig
+from ..sim.session import SumoOptions
+from .reward import RewardConfig
+
+EGO_CONTROLS = ("policy", "log_replay")
+
+
+@dataclass(frozen=True)
+class DrivingConfig:
+    """Everything that shapes an episode besides the scenario and the traffic mode."""
+
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """Reward and cost weights (the study's by default)."""
+    ego: EgoParams = field(default_factory=EgoParams)
+    """Ego limits; length, width and wheelbase are replaced by the logged ego's footprint."""
+    ego_control: str = "policy"
+    """`policy`: the action drives the bicycle model; `log_replay`: the ego follows its log, action ignored
+    (the Expert row)."""
+    horizon_factor: float = 1.5
+    """Truncation after `horizon_factor` x the ego's logged steps (50 % slack to finish a slower drive)."""
+    success_route_completion: float = 0.95
+    """Success (and termination) once route completion reaches this."""
+    terminate_on_out_of_road: bool = True
+    """End the episode when the ego leaves the drivable area."""
+    terminate_on_crash: bool = False
+    """End the episode on a crash (the cost is paid either way)."""
+    out_of_road_corners: int = 1
+    """Out of road when at least this many of the 4 footprint corners lie outside the drivable area."""
+    lidar: RangeSensorConfig = field(default_factory=lambda: RangeSensorConfig(120, 50.0))
+    """Lidar to objects."""
+    side_detector: RangeSensorConfig = field(default_factory=lambda: RangeSensorConfig(12, 50.0))
+    """Side detector to the drivable-area boundary."""
+    num_waypoints: int = 10
+    """Future reference points in the observation."""
+    waypoint_spacing_m: float = 5.0
+    """Arc-length spacing of those points along the reference path (10 x 5 m = 50 m ahead)."""
+    lateral_scale_m: float = 5.0
+    """Lateral offset observed as 0.5 + 0.5 * clip(offset / scale, -1, 1)."""
+    sumo: SumoOptions = field(default_factory=SumoOptions)
+    """SUMO command-line options."""
+    sumo_seed: int = 0
+    """SUMO runs scenario i with seed `sumo_seed + i`: an episode is a function of scenario and actions."""
+    on_route_lateral_m: float = 1.0
+    """Within this distance of its logged path the SUMO ego is matched onto its own route (fast)."""
+
+    def __post_init__(self) -> None:
+        if self.ego_control not in EGO_CONTROLS:
+            raise ValueError(f"ego_control: must be one of {EGO_CONTROLS}, got {self.ego_control!r}")
+        if not self.horizon_factor >= 1.0:
+            raise ValueError(f"horizon_factor: must be >= 1, got {self.horizon_factor}")
+        if not 0.0 < self.success_route_completion <= 1.0:
+            raise ValueError(f"success_route_completion: must be in (0, 1], got {self.success_route_completion}")
+        if self.out_of_road_corners not in (1, 2, 3, 4):
+            raise ValueError(f"out_of_road_corners: must be 1..4, got {self.out_of_road_corners}")
+        if self.num_waypoints < 1 or not self.waypoint_spacing_m > 0:
+            raise ValueError("num_waypoints/waypoint_spacing_m: need >= 1 waypoint and a spacing > 0")
+        if not self.lateral_scale_m > 0:
+            raise ValueError(f"lateral_scale_m: must be > 0, got {self.lateral_scale_m}")
+
+    @property
+    def obs_dim(self) -> int:
+        return self.lidar.num_beams + self.side_detector.num_beams + 4 + 2 * self.num_waypoints

@@ -1,0 +1,74 @@
+"""The state one episode carries from step to step, and what one step observed: plain records.
+
+`EpisodeState` is created in one place (the env's reset) and changed only by the step; `StepEvents`
+is what happened in a step (progress, pose error, crash, out of road) before any rule turns it into
+an outcome, so the rules read facts and never the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class EpisodeState:
+    """Where the ego is along its reference and the running totals of the episode."""
+
+    index: int
+    """Scenario index in the env's set."""
+    sumo_seed: int
+    s_m: float
+    """Arc length of the ego's last projection on the reference path."""
+    lat_m: float
+    """Signed lateral offset (left +) of that projection."""
+    ref_heading: float
+    """Reference path heading at that projection."""
+    s_max_m: float
+    """Largest arc length reached (route completion is monotone)."""
+    t: int = 0
+    """Steps taken."""
+    reward: float = 0.0
+    cost: float = 0.0
+    crash_steps: int = 0
+    out_of_road: bool = False
+    length: int = 0
+
+    def totals(self) -> dict:
+        """The running totals in the order `info["episode"]` reports them."""
+        return {"reward": self.reward, "cost": self.cost, "crash_steps": self.crash_steps,
+                "out_of_road": self.out_of_road, "length": self.length}
+
+
+@dataclass(frozen=True)
+class StepEvents:
+    """What one step did, measured on the new ego pose and the traffic frame."""
+
+    progress_m: float
+    heading_error_rad: float
+    lateral_m: float
+    crash: bool
+    hit: np.ndarray
+    """(N,) bool: which objects of the frame the ego box overlaps."""
+    out_of_road: bool
+    route_completion: float
+    sim_error: str | None
+    circles: tuple[np.ndarray, np.ndarray]
+    """Object circumcircles (centres, radii) of the frame, reused by the lidar."""
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """How the rules judged a step: episode end, reward terms and cost."""
+
+    terminated: bool
+    truncated: bool
+    success: bool
+    terms: dict
+    """Named reward terms, signed as they enter the sum."""
+    cost: float
+
+    @property
+    def reward(self) -> float:
+        return float(sum(self.terms.values()))

@@ -1,0 +1,98 @@
+"""A scenario made ready for episodes: converted once per worker, then every reset reuses it.
+
+Everything here is a function of the scenario and the config, never of an episode, so the env keeps
+one `PreparedScenario` per scenario for its whole life.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..scenario.model import Scenario
+from ..sim.ego import EgoParams
+from ..sim.geometry import wrap_angle
+from ..sim.sensors import SideDetector
+from ..sim.traffic import LoggedObjects, ReactivePlan, reactive_plans
+from .config import DrivingConfig
+from .reference import ReferencePath
+
+if TYPE_CHECKING:  # the network stage is imported only when a scenario is converted
+    from ..net import ConvertedScenario
+
+MIN_ROUTE_M = 1.0
+"""A logged ego path shorter than this is a parked ego (its reference is a stub along its heading)."""
+
+
+@dataclass
+class PreparedScenario:
+    """A scenario made ready for episodes once per worker: converted network, arrays, indexes."""
+
+    scenario: Scenario
+    converted: ConvertedScenario
+    objects: LoggedObjects
+    plans: list[ReactivePlan]
+    reference: ReferencePath
+    ego_params: EgoParams
+    ego_log: np.ndarray  # (T_e, 4) x, y, heading, speed over the ego's valid steps
+    first_step: int
+    side: SideDetector
+    horizon_steps: int
+    route_files: list[str]
+    ego_route_id: str | None
+
+    @property
+    def ego_radius_m(self) -> float:
+        return 0.5 * math.hypot(self.ego_params.length_m, self.ego_params.width_m)
+
+    @property
+    def parked(self) -> bool:
+        """The logged ego barely moves: route completion is then the share of its logged time elapsed."""
+        return self.reference.length_m < MIN_ROUTE_M
+
+
+def ego_log(scenario: Scenario) -> tuple[np.ndarray, int]:
+    """The ego's (T_e, 4) x, y, heading, speed from its first to its last valid step, gaps interpolated,
+    and that first step."""
+    ego = scenario.ego
+    valid = np.flatnonzero(ego.valid & np.isfinite(ego.x) & np.isfinite(ego.y))
+    if len(valid) == 0:
+        raise ValueError(f"{scenario.source_path or scenario.scenario_id}: tracks[{ego.id}]: ego has no valid step")
+    first, last = int(valid[0]), int(valid[-1])
+    steps = np.arange(first, last + 1)
+    ok = ego.valid[steps]
+    log = np.stack([np.interp(steps, steps[ok], a[steps][ok]) for a in (ego.x, ego.y)]
+                   + [np.interp(steps, steps[ok], np.unwrap(ego.heading[steps][ok])),
+                      np.interp(steps, steps[ok], ego.speed[steps][ok])], axis=1)
+    log[:, 2] = wrap_angle(log[:, 2])
+    return log, first
+
+
+def reference_path(log: np.ndarray) -> ReferencePath:
+    """The reference route: the logged ego path; a parked ego's is a stub (log jitter would give random headings)."""
+    path = ReferencePath(log[:, :2], float(log[0, 2]))
+    if path.length_m < MIN_ROUTE_M:
+        path = ReferencePath(log[:1, :2], float(log[0, 2]))
+    return path
+
+
+def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig) -> PreparedScenario:
+    """Convert (through the cache) and precompute what every episode of `scenario` reads."""
+    from ..net import convert  # lazy: the network stage is only needed once per scenario
+
+    converted = convert(scenario, cache_root)
+    objects = LoggedObjects(scenario)
+    log, first = ego_log(scenario)
+    ego = scenario.ego
+    return PreparedScenario(
+        scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
+        reference=reference_path(log), ego_params=config.ego.sized(ego.mean_length_m(), ego.mean_width_m()),
+        ego_log=log, first_step=first,
+        side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
+        horizon_steps=int(math.ceil(config.horizon_factor * max(len(log) - 1, 1))),
+        route_files=[str(converted.route_file)], ego_route_id=converted.ego_route_id or None,
+    )
