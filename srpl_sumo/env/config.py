@@ -8,6 +8,7 @@ from ..sim.ego import EgoParams
 from ..sim.sensors import RangeSensorConfig
 from ..sim.session import SumoOptions
 from .reward import RewardConfig
+from .rules import RULES, MetaDriveWeights
 
 EGO_CONTROLS = ("policy", "log_replay")
 
@@ -17,7 +18,12 @@ class DrivingConfig:
     """Everything that shapes an episode besides the scenario and the traffic mode."""
 
     reward: RewardConfig = field(default_factory=RewardConfig)
-    """Reward and cost weights (the study's by default)."""
+    """Reward and cost weights (the study's by default); the costs apply under both rule sets."""
+    rules: str = "paper"
+    """Task rules (`env.rules`): `paper` (the study's text) or `metadrive` (MetaDrive 0.4.3 ScenarioEnv's
+    rules with the study's weights)."""
+    metadrive: MetaDriveWeights = field(default_factory=MetaDriveWeights)
+    """Parameters of the `metadrive` rules."""
     ego: EgoParams = field(default_factory=EgoParams)
     """Ego limits; length, width and wheelbase are replaced by the logged ego's footprint."""
     ego_control: str = "policy"
@@ -51,6 +57,8 @@ class DrivingConfig:
     """Within this distance of its logged path the SUMO ego is matched onto its own route (fast)."""
 
     def __post_init__(self) -> None:
+        if self.rules not in RULES:
+            raise ValueError(f"rules: must be one of {RULES}, got {self.rules!r}")
         if self.ego_control not in EGO_CONTROLS:
             raise ValueError(f"ego_control: must be one of {EGO_CONTROLS}, got {self.ego_control!r}")
         if not self.horizon_factor >= 1.0:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -21,7 +22,7 @@ from ..sim.traffic import (KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES,
 from .config import EGO_CONTROLS, DrivingConfig
 from .episode import EpisodeState, StepEvents, StepOutcome
 from .prepare import MIN_ROUTE_M, PreparedScenario, prepare_scenario
-from .reward import reward_terms, step_cost
+from .rules import make_rules
 
 __all__ = ["DrivingConfig", "EGO_CONTROLS", "MIN_ROUTE_M", "PreparedScenario", "ScenarioDrivingEnv"]
 
@@ -64,7 +65,13 @@ class ScenarioDrivingEnv(gym.Env):
     (unless `terminate_on_out_of_road=False`) and on a crash only if `terminate_on_crash=True`.
     Truncated after `ceil(1.5 x` the ego's logged steps`)` and on a SUMO failure (then
     `info["simulation_error"]`). The last step's `info["episode"]` holds reward, cost, route_completion,
-    success, out_of_road, crash_steps, length and scenario_id.
+    success, out_of_road, crash_steps, length, outcome and scenario_id; `outcome` is exactly one of
+    success / out_of_road / crash / time_out / simulation_error (out of road before success).
+
+    ## Rules
+    `rules="metadrive"` (or `config.rules`) replaces the reward, cost, route completion and episode end
+    above by MetaDrive 0.4.3 ScenarioEnv's, with the study's weights (`env.rules`, DESIGN.md "Task
+    rules"); the observation and action spaces are the same under both rule sets.
 
     ## Arguments
     `scenarios` (folder, file or list of files in any supported format, converted through the cache
@@ -80,12 +87,15 @@ class ScenarioDrivingEnv(gym.Env):
                  synthetic: str | None = None, synthetic_count: int = 20, synthetic_seed: int = 0,
                  traffic: str = "reactive", sampling: str = "random", config: DrivingConfig | None = None,
                  scenario_objects: Sequence[Scenario] | None = None, cache_root: str | os.PathLike = "sumo_nets",
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, rules: str | None = None) -> None:
         if traffic not in TRAFFIC_MODES:
             raise ValueError(f"traffic: must be one of {TRAFFIC_MODES}, got {traffic!r}")
         if sampling not in SAMPLINGS:
             raise ValueError(f"sampling: must be one of {SAMPLINGS}, got {sampling!r}")
         self.config = config or DrivingConfig()
+        if rules is not None and rules != self.config.rules:
+            self.config = dataclasses.replace(self.config, rules=rules)
+        self.rules = make_rules(self.config)
         self.traffic_mode = traffic
         self.sampling = sampling
         self.cache_root = Path(cache_root)
@@ -169,6 +179,7 @@ class ScenarioDrivingEnv(gym.Env):
         self.ego = BicycleModel(prep.ego_params, EgoState(x0, y0, h0, min(v0, prep.ego_params.max_speed_mps)))
         s_m, lat_m, ref_heading = prep.reference.project(x0, y0, 0.0)
         self.ep = EpisodeState(index, sumo_seed, s_m, lat_m, ref_heading, s_max_m=max(s_m, 0.0))
+        self.rules.start(prep, self.ep)
         self.traffic = BackgroundTraffic(prep.objects, prep.plans, self.traffic_mode)
         self._use_sumo = self.traffic_mode == "reactive"
         if self._use_sumo:  # replay needs no SUMO: nothing in it reacts to anything
@@ -196,7 +207,7 @@ class ScenarioDrivingEnv(gym.Env):
         frame, sim_error = self._advance_traffic()
         t1 = time.perf_counter()
         events = self._events(state, frame, sim_error)
-        outcome = self._outcome(events)
+        outcome = self.rules.judge(events, self.ep, self.prep)
         obs = self._observe(frame, state, events.heading_error_rad, events.circles)
         t2 = time.perf_counter()
         self.timings["sumo_s"] += t1 - t0
@@ -210,7 +221,9 @@ class ScenarioDrivingEnv(gym.Env):
     def _advance_ego(self, action: np.ndarray) -> EgoState:
         if self.config.ego_control == "log_replay":
             return self._replay_pose(self.ep.t)
-        return self.ego.step(np.asarray(action, dtype=np.float64).reshape(2))
+        action = np.asarray(action, dtype=np.float64).reshape(2)
+        self.ep.steering_cmd = min(max(float(action[1]), -1.0), 1.0)
+        return self.ego.step(action)
 
     def _advance_traffic(self) -> tuple[ObjectFrame, str | None]:
         """The traffic frame at this step; on a SUMO failure the logged frame and the error (the episode ends)."""
@@ -237,32 +250,27 @@ class ScenarioDrivingEnv(gym.Env):
         circles = box_circles(frame.corners)
         hit = _crashes(ego_box, frame.corners, circles, prep.ego_radius_m)
         outside = int((~prep.converted.drivable.contains(ego_box)).sum())
-        return StepEvents(progress_m=ep.s_m - s_prev, heading_error_rad=_wrap(state.heading - ep.ref_heading),
-                          lateral_m=ep.lat_m, crash=bool(hit.any()), hit=hit,
-                          out_of_road=outside >= self.config.out_of_road_corners,
-                          route_completion=self.route_completion, sim_error=sim_error, circles=circles)
-
-    def _outcome(self, ev: StepEvents) -> StepOutcome:
-        cfg = self.config
-        success = ev.route_completion >= cfg.success_route_completion
-        terminated = success or (ev.out_of_road and cfg.terminate_on_out_of_road) or (ev.crash and cfg.terminate_on_crash)
-        truncated = not terminated and (self.ep.t >= self.prep.horizon_steps or ev.sim_error is not None)
-        failed = (terminated and not success) or (truncated and ev.sim_error is None)
-        terms = reward_terms(cfg.reward, ev.progress_m, ev.heading_error_rad, ev.lateral_m, success, failed)
-        return StepOutcome(terminated, truncated, success, terms, step_cost(cfg.reward, ev.crash, ev.out_of_road))
+        progress, lateral, on_line = self.rules.measure(prep, ep, state.x, state.y, s_prev, ego_box)
+        crash = bool(hit.any())
+        return StepEvents(progress_m=progress, heading_error_rad=_wrap(state.heading - ep.ref_heading),
+                          lateral_m=lateral, crash=crash, hit=hit,
+                          out_of_road=outside >= self.config.out_of_road_corners, on_line=on_line,
+                          route_completion=self.route_completion, sim_error=sim_error, heading_rad=state.heading,
+                          speed_mps=state.speed_mps, steering=ep.steering_cmd,
+                          hit_kinds=frame.kind[hit] if crash else _NO_KINDS, circles=circles)
 
     def _record(self, ev: StepEvents, outcome: StepOutcome) -> None:
         ep = self.ep
         ep.reward += outcome.reward
         ep.cost += outcome.cost
         ep.crash_steps += int(ev.crash)
-        ep.out_of_road = ep.out_of_road or ev.out_of_road
+        ep.out_of_road = ep.out_of_road or outcome.out_of_road
         ep.length += 1
 
     def _info(self, ev: StepEvents, outcome: StepOutcome, frame: ObjectFrame) -> dict[str, Any]:
-        hit_kinds = frame.kind[ev.hit] if ev.crash else ()
+        hit_kinds = ev.hit_kinds
         info: dict[str, Any] = {
-            "cost": outcome.cost, "crash": ev.crash, "out_of_road": ev.out_of_road,
+            "cost": outcome.cost, "crash": ev.crash, "out_of_road": outcome.out_of_road,
             "route_completion": ev.route_completion, "arrive_dest": outcome.success, **outcome.terms,
             "crash_vehicle": KIND_VEHICLE in hit_kinds, "crash_human": KIND_HUMAN in hit_kinds,
             "crash_object": KIND_OBJECT in hit_kinds,
@@ -271,21 +279,19 @@ class ScenarioDrivingEnv(gym.Env):
             info["simulation_error"] = ev.sim_error
         if outcome.terminated or outcome.truncated:
             info["episode"] = {**self.ep.totals(), "route_completion": ev.route_completion,
-                               "success": outcome.success, "scenario_id": self.prep.scenario.scenario_id}
+                               "success": outcome.outcome == "success", "scenario_id": self.prep.scenario.scenario_id,
+                               "outcome": outcome.outcome}
+            info["episode"]["out_of_road"] = outcome.outcome == "out_of_road"
             if ev.sim_error is not None:
                 self.session.close()  # the next reset starts a clean SUMO
         return info
 
     @property
     def route_completion(self) -> float:
-        """Largest projected arc length / route length; for a parked logged ego (route < 1 m), the
-        fraction of its logged duration elapsed (its task is to stay safe where it is)."""
-        prep = self.prep
-        if prep is None:
+        """Route completion by the rule set (`PaperRules.route_completion`, `MetaDriveRules.route_completion`)."""
+        if self.prep is None or self.ep is None:
             return 0.0
-        if prep.parked:
-            return float(min(self.ep.t / max(len(prep.ego_log) - 1, 1), 1.0))
-        return float(min(self.ep.s_max_m / prep.reference.length_m, 1.0))
+        return self.rules.route_completion(self.prep, self.ep)
 
     def close(self) -> None:
         self.session.close()
@@ -332,6 +338,9 @@ class ScenarioDrivingEnv(gym.Env):
         obs[k + 5::2] = 0.5 + scale * (c * wy - sn * wx)
         np.clip(obs, 0.0, 1.0, out=obs)
         return obs.astype(np.float32)
+
+
+_NO_KINDS = np.zeros(0, np.int64)
 
 
 def _wrap(angle_rad: float) -> float:

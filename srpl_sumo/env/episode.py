@@ -27,6 +27,12 @@ class EpisodeState:
     """Reference path heading at that projection."""
     s_max_m: float
     """Largest arc length reached (route completion is monotone)."""
+    long_m: float = 0.0
+    """MetaDrive rules: the unclamped longitudinal of the last step (progress and route completion)."""
+    ref_heading_at_long: float = 0.0
+    """MetaDrive rules: the reference heading at that longitudinal."""
+    steering_cmd: float = 0.0
+    """Steering command of the last action in [-1, 1] (0 under log replay, as MetaDrive's replay policy)."""
     t: int = 0
     """Steps taken."""
     reward: float = 0.0
@@ -52,8 +58,17 @@ class StepEvents:
     hit: np.ndarray
     """(N,) bool: which objects of the frame the ego box overlaps."""
     out_of_road: bool
+    """A footprint corner outside the drivable area (the `paper` rules' out of road)."""
+    on_line: bool
+    """The footprint touches a solid road line or a road edge (used by the `metadrive` rules)."""
     route_completion: float
     sim_error: str | None
+    heading_rad: float
+    speed_mps: float
+    steering: float
+    """Steering command in [-1, 1]."""
+    hit_kinds: np.ndarray
+    """Object kinds of the frame the ego box overlaps."""
     circles: tuple[np.ndarray, np.ndarray]
     """Object circumcircles (centres, radii) of the frame, reused by the lidar."""
 
@@ -66,9 +81,10 @@ class StepOutcome:
     truncated: bool
     success: bool
     terms: dict
-    """Named reward terms, signed as they enter the sum."""
+    """Named reward terms, signed as they enter the sum (they add up to `reward`)."""
     cost: float
-
-    @property
-    def reward(self) -> float:
-        return float(sum(self.terms.values()))
+    reward: float
+    outcome: str | None
+    """The episode's one outcome on its last step (`rules.OUTCOMES`), else None."""
+    out_of_road: bool
+    """Out of road by the rule set's test this step."""

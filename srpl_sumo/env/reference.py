@@ -59,6 +59,23 @@ class ReferencePath:
         lateral = math.copysign(math.sqrt(float(dist2[j])), side)
         return float(self.s_m[i] + along[j]), lateral, float(self.seg_heading[i])
 
+    def local_coordinates(self, x: float, y: float, s_hint_m: float, back_m: float = 15.0, ahead_m: float = 40.0
+                          ) -> tuple[float, float, float]:
+        """(longitudinal, lateral (left +), heading) relative to the nearest segment's line, not clamped to
+        the segment: MetaDrive's `InterpolatingLine.local_coordinates`, so the longitudinal runs below 0
+        before the start and past the length beyond the end, and the lateral is the perpendicular offset."""
+        lo = np.searchsorted(self.s_m, s_hint_m - back_m, side="right") - 1
+        hi = np.searchsorted(self.s_m, s_hint_m + ahead_m, side="right")
+        lo, hi = max(lo, 0), min(max(hi, lo + 1), len(self.seg_len))
+        ux, uy = self._ux[lo:hi], self._uy[lo:hi]
+        rx, ry = x - self._x[lo:hi], y - self._y[lo:hi]
+        raw = rx * ux + ry * uy
+        along = np.minimum(np.maximum(raw, 0.0), self.seg_len[lo:hi])
+        dx, dy = rx - along * ux, ry - along * uy
+        j = int(np.argmin(dx * dx + dy * dy))
+        i = lo + j
+        return float(self.s_m[i] + raw[j]), float(ux[j] * ry[j] - uy[j] * rx[j]), float(self.seg_heading[i])
+
     def points_at(self, s_m: np.ndarray) -> np.ndarray:
         """Points (K, 2) at arc lengths `s_m` (clipped to the path)."""
         x, y = self.coords_at(s_m)

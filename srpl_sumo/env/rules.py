@@ -1,0 +1,190 @@
+"""Task rules: how a step's events become reward, cost, route completion and the episode's end.
+
+Two rule sets share the simulator, the observation and the reference route:
+- `paper` (default): the study's text (PROTOCOL.md): dense progress - heading - min(lateral, 2 m), +10 on
+  success and -5 on any other end, cost 2 x crash + 2 x out of the drivable area (footprint test).
+- `metadrive`: MetaDrive 0.4.3 `ScenarioEnv` (`envs/scenario_env.py`) with the study's weights, so that
+  numbers can be set beside the study's tables, which came from MetaDrive.
+DESIGN.md ("Task rules") has the side-by-side table with MetaDrive's file and function for each rule.
+
+Each episode has exactly one outcome (`OUTCOMES`); the precedence is per rule set: `paper` puts out of
+road before success (a drive that leaves the road is no success), `metadrive` keeps MetaDrive's
+`done_function` order (success, then out of road, then crash, then the time limit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
+from .episode import EpisodeState, StepEvents, StepOutcome
+from .lines import box_touches_segments
+from .reward import reward_terms, step_cost
+
+if TYPE_CHECKING:
+    from .config import DrivingConfig
+    from .prepare import PreparedScenario
+
+RULES = ("paper", "metadrive")
+OUTCOMES = ("success", "out_of_road", "crash", "time_out", "simulation_error")
+
+
+@dataclass(frozen=True)
+class MetaDriveWeights:
+    """MetaDrive `SCENARIO_ENV_CONFIG` entries; the study's stated weights where it states them."""
+
+    max_lateral_dist_m: float = 4.0
+    """MetaDrive's default: out of road beyond it, and the lateral penalty's scale."""
+    driving_reward: float = 1.0
+    """The study's w_drive (MetaDrive's default is also 1)."""
+    heading_penalty: float = 1.0
+    """The study's w_heading."""
+    lateral_penalty: float = 1.0
+    """The study's w_lat (MetaDrive's default is 0.5)."""
+    steering_range_penalty: float = 0.5
+    """MetaDrive's default; the study does not name this term."""
+    no_negative_reward: bool = True
+    """The dense reward is clamped at 0 before any event replaces it."""
+    crash_vehicle_penalty: float = 1.0
+    crash_object_penalty: float = 1.0
+    crash_human_penalty: float = 1.0
+    on_lane_line_penalty: float = 1.0
+    """Replaces the step reward while the footprint touches a solid line or road edge."""
+    success_reward: float = 10.0
+    """The study's +10 (MetaDrive's default is 5); replaces the step reward."""
+    out_of_road_penalty: float = 5.0
+    """The study's -5 (MetaDrive's default is also 5); replaces the step reward."""
+    success_route_completion: float = 0.95
+    """Success when route completion is strictly above this."""
+    static_route_m: float = 2.0
+    """A reference route shorter than this counts as arrived (MetaDrive: 'vehicle is static')."""
+    relax_out_of_road_done: bool = True
+    """MetaDrive's default: out of road is the lateral test; False: touching a continuous line is."""
+    min_route_completion: float = -0.1
+    """Out of road below this route completion (driving backwards off the start)."""
+
+    def __post_init__(self) -> None:
+        if not self.max_lateral_dist_m > 0:
+            raise ValueError(f"max_lateral_dist_m: must be > 0, got {self.max_lateral_dist_m}")
+
+
+class PaperRules:
+    """The study's text; out of road means a footprint corner outside the drivable area."""
+
+    name = "paper"
+
+    def __init__(self, config: DrivingConfig) -> None:
+        self.config = config
+
+    def start(self, prep: PreparedScenario, ep: EpisodeState) -> None:
+        """Nothing beyond the common episode state."""
+
+    def measure(self, prep: PreparedScenario, ep: EpisodeState, x: float, y: float, s_prev_m: float,
+                ego_box: np.ndarray) -> tuple[float, float, bool]:
+        """(progress, lateral, on_line): arc length gained on the projection, its lateral; lines unused."""
+        return ep.s_m - s_prev_m, ep.lat_m, False
+
+    def route_completion(self, prep: PreparedScenario, ep: EpisodeState) -> float:
+        """Largest projected arc length / route length; for a parked logged ego (route < 1 m), the
+        fraction of its logged duration elapsed (its task is to stay safe where it is)."""
+        if prep.parked:
+            return float(min(ep.t / max(len(prep.ego_log) - 1, 1), 1.0))
+        return float(min(ep.s_max_m / prep.reference.length_m, 1.0))
+
+    def judge(self, ev: StepEvents, ep: EpisodeState, prep: PreparedScenario) -> StepOutcome:
+        cfg = self.config
+        left_road = ep.out_of_road or ev.out_of_road
+        reached = ev.route_completion >= cfg.success_route_completion
+        success = reached and not left_road
+        terminated = reached or (ev.out_of_road and cfg.terminate_on_out_of_road) or (ev.crash and cfg.terminate_on_crash)
+        truncated = not terminated and (ep.t >= prep.horizon_steps or ev.sim_error is not None)
+        failed = (terminated and not success) or (truncated and ev.sim_error is None)
+        terms = reward_terms(cfg.reward, ev.progress_m, ev.heading_error_rad, ev.lateral_m, success, failed)
+        outcome = None
+        if terminated or truncated:
+            outcome = ("out_of_road" if left_road else "success" if success else "crash" if terminated
+                       else "simulation_error" if ev.sim_error is not None else "time_out")
+        return StepOutcome(terminated, truncated, success, terms, step_cost(cfg.reward, ev.crash, ev.out_of_road),
+                           float(sum(terms.values())), outcome, ev.out_of_road)
+
+
+class MetaDriveRules:
+    """MetaDrive 0.4.3 ScenarioEnv's reward, cost and termination on this simulator's events."""
+
+    name = "metadrive"
+
+    def __init__(self, config: DrivingConfig) -> None:
+        self.config = config
+        self.w = config.metadrive
+
+    def start(self, prep: PreparedScenario, ep: EpisodeState) -> None:
+        x0, y0 = prep.ego_log[0, :2]
+        ep.long_m, _, ep.ref_heading_at_long = prep.reference.local_coordinates(float(x0), float(y0), 0.0)
+
+    def measure(self, prep: PreparedScenario, ep: EpisodeState, x: float, y: float, s_prev_m: float,
+                ego_box: np.ndarray) -> tuple[float, float, bool]:
+        """(progress, lateral, on_line): MetaDrive's longitudinal gain and lateral on the reference
+        (`TrajectoryNavigation.update_localization`), and whether the footprint touches a continuous
+        line (`on_yellow/white_continuous_line`)."""
+        long_m, lat_m, ep.ref_heading_at_long = prep.reference.local_coordinates(x, y, s_prev_m)
+        progress, ep.long_m = long_m - ep.long_m, long_m
+        return progress, lat_m, box_touches_segments(ego_box, prep.continuous_lines)
+
+    def route_completion(self, prep: PreparedScenario, ep: EpisodeState) -> float:
+        """Current longitudinal / route length, neither monotone nor clipped (MetaDrive's `route_completion`)."""
+        return float(ep.long_m / max(prep.reference.length_m, 1e-9))
+
+    def judge(self, ev: StepEvents, ep: EpisodeState, prep: PreparedScenario) -> StepOutcome:
+        cfg, w = self.config, self.w
+        kinds = set(ev.hit_kinds.tolist()) if ev.crash else set()
+        terms = self._dense_terms(ev, ep)
+        dense = sum(terms.values())
+        clamped = max(dense, 0.0) if w.no_negative_reward else dense
+        step = clamped
+        for kind, penalty in ((KIND_VEHICLE, w.crash_vehicle_penalty), (KIND_OBJECT, w.crash_object_penalty),
+                              (KIND_HUMAN, w.crash_human_penalty)):
+            if kind in kinds:
+                step = -penalty
+        if ev.on_line:
+            step = -w.on_lane_line_penalty
+        arrived = ev.route_completion > w.success_route_completion or prep.reference.length_m < w.static_route_m
+        lateral_out = abs(ev.lateral_m) > w.max_lateral_dist_m if w.relax_out_of_road_done else ev.on_line
+        out_of_road = lateral_out or ev.route_completion < w.min_route_completion
+        reward = w.success_reward if arrived else -w.out_of_road_penalty if out_of_road else step
+        terms.update(reward_clamp=clamped - dense, reward_event=step - clamped, reward_terminal=reward - step)
+        crash_done = ev.crash and cfg.terminate_on_crash
+        terminated = arrived or out_of_road or crash_done
+        truncated = not terminated and (ep.t >= prep.horizon_steps or ev.sim_error is not None)
+        outcome = None
+        if terminated or truncated:  # MetaDrive's done_function order
+            outcome = ("success" if arrived else "out_of_road" if out_of_road else "crash" if crash_done
+                       else "simulation_error" if ev.sim_error is not None else "time_out")
+        rc = cfg.reward
+        cost = (rc.out_of_road_cost * float(out_of_road)
+                + rc.crash_cost * sum(float(k in kinds) for k in (KIND_VEHICLE, KIND_OBJECT, KIND_HUMAN)))
+        return StepOutcome(terminated, truncated, arrived, terms, cost, float(reward), outcome, out_of_road)
+
+    def _dense_terms(self, ev: StepEvents, ep: EpisodeState) -> dict[str, float]:
+        """`ScenarioEnv.reward_function` before the clamp: progress, lateral, heading, steering range."""
+        w = self.w
+        heading = _wrap(ev.heading_rad)
+        ref = _wrap(ep.ref_heading_at_long)
+        heading_diff = _wrap(abs(heading - ref)) / math.pi  # MetaDrive wraps the absolute difference
+        allowed = 1.0 / max(ev.speed_mps, 1e-2)
+        return {"reward_progress": w.driving_reward * ev.progress_m,
+                "reward_heading": -heading_diff * w.heading_penalty,
+                "reward_lateral": -abs(ev.lateral_m) / w.max_lateral_dist_m * w.lateral_penalty,
+                "reward_steering": min(allowed - abs(ev.steering), 0.0) * w.steering_range_penalty}
+
+
+def make_rules(config: DrivingConfig) -> PaperRules | MetaDriveRules:
+    """The rule set `config.rules` names."""
+    return MetaDriveRules(config) if config.rules == "metadrive" else PaperRules(config)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
