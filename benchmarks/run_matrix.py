@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algos", type=_algos, help=f"comma-separated subset of {','.join(ALL_ALGOS)}")
     p.add_argument("--seeds", type=_ints, help="comma-separated training seeds, e.g. 0,1,2,3")
     p.add_argument("--steps", type=int, help="environment steps per training run")
+    p.add_argument("--rules", choices=("paper", "metadrive"),
+                   help="task rules (default: the preset's, paper): the study's text or MetaDrive 0.4.3's")
     p.add_argument("--out", type=Path, help="run directory (default: reports/<run name>/)")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="where cells run (default: local)")
     p.add_argument("--workers", type=int, help="parallel cells (local: processes; ray with no address: CPUs); "
@@ -59,7 +61,7 @@ def resolve_spec(args: argparse.Namespace) -> MatrixSpec:
     if args.steps is not None and args.steps < spec.steps_per_epoch:
         steps_per_epoch = args.steps
     return spec.narrowed(datasets=datasets, algos=args.algos, seeds=args.seeds, total_steps=args.steps,
-                         steps_per_epoch=steps_per_epoch)
+                         steps_per_epoch=steps_per_epoch, rules=getattr(args, "rules", None))
 
 
 def run_name(spec: MatrixSpec) -> str:

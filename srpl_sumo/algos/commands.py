@@ -21,6 +21,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--synthetic", metavar="FLAVOUR", help="a synthetic scenario set instead of files")
     p.add_argument("--env-id", default=DRIVING_ENV_ID, help=f"Gymnasium id (default {DRIVING_ENV_ID})")
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    p.add_argument("--rules", choices=("paper", "metadrive"), default="paper",
+                   help="task rules: the study's text (default) or MetaDrive 0.4.3 ScenarioEnv's (DESIGN.md)")
     p.add_argument("--steps", type=int, default=3_840_000, help="total env steps over all workers")
     p.add_argument("--steps-per-epoch", type=int, default=20_000)
     p.add_argument("--seed", type=int, default=0)
@@ -54,7 +56,7 @@ def _train(args: argparse.Namespace) -> int:
         if not args.scenarios and not args.synthetic:
             print("srpl-sumo train: --scenarios or --synthetic is required for the driving env", file=sys.stderr)
             return 2
-        env_kwargs = {"traffic": args.traffic}
+        env_kwargs = {"traffic": args.traffic, "rules": args.rules}
         if args.scenarios:
             env_kwargs["scenarios"] = [str(p) for p in args.scenarios]
         else:

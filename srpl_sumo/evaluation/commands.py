@@ -11,6 +11,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", required=True, help="expert | random | path to a policy checkpoint (.pt)")
     p.add_argument("--scenarios", required=True, nargs="+", help="scenario files or folders")
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    p.add_argument("--rules", choices=("paper", "metadrive"), default="paper",
+                   help="task rules: the study's text (default) or MetaDrive 0.4.3 ScenarioEnv's (DESIGN.md)")
     p.add_argument("--episodes", type=int, default=None, help="default: each scenario once")
     p.add_argument("--noise", type=float, default=0.0, help="Gaussian lidar noise sigma")
     p.add_argument("--seed", type=int, default=0)
@@ -43,13 +45,16 @@ def _evaluate(args: argparse.Namespace) -> int:
         if not Path(s).exists():
             print(f"{s}: --scenarios: no such file or folder", file=sys.stderr)
             return 2
+    from ..env.config import DrivingConfig
+
     df = evaluate_policy(policy, args.scenarios, traffic=args.traffic, episodes=args.episodes,
-                         noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root)
+                         noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root,
+                         config=DrivingConfig(rules=args.rules))
     out = Path(args.out)
     atomic_write(out, lambda p: df.to_csv(p, index=False))
     atomic_write_json(out.with_suffix(out.suffix + ".meta.json"), {
         "command": "evaluate", "policy": str(args.policy), "scenarios": [str(s) for s in args.scenarios],
-        "traffic": args.traffic, "episodes": args.episodes, "noise_sigma": args.noise, "seed": args.seed,
+        "traffic": args.traffic, "rules": args.rules, "episodes": args.episodes, "noise_sigma": args.noise, "seed": args.seed,
         "versions": versions()})
     failed = df["simulation_error"].fillna("").astype(str).str.len() > 0
     print(summary_table(df[~failed]))

@@ -90,11 +90,11 @@ def matrix_cells(spec: MatrixSpec) -> list[Cell]:
     for ds in spec.datasets:
         add(Cell(f"eval-expert-on-{ds.key}-n{ds.val_count}-sigma0", "eval",
                  {"agent": "expert", "dataset": ds.key, "count": ds.val_count, "sigma": 0.0,
-                  "seed": spec.eval_seed, "traffic": spec.traffic}, (f"data-{ds.key}",)))
+                  "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)}, (f"data-{ds.key}",)))
     rob = spec.datasets[0]
     if spec.stabilisation_sigmas:
         add(Cell(f"obs-{rob.key}", "obs", {"dataset": rob.key, "count": spec.stabilisation_observations,
-                                           "seed": spec.eval_seed, "traffic": spec.traffic}, (f"data-{rob.key}",)))
+                                           "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)}, (f"data-{rob.key}",)))
     for ds in spec.datasets:
         for algo in spec.algos:
             for srpl in spec.srpl:
@@ -106,7 +106,7 @@ def matrix_cells(spec: MatrixSpec) -> list[Cell]:
                                               "steps_per_epoch": spec.steps_per_epoch,
                                               "num_workers": spec.num_workers,
                                               "hidden_sizes": list(spec.hidden_sizes),
-                                              "overrides": dict(spec.train_overrides), "traffic": spec.traffic},
+                                              "overrides": dict(spec.train_overrides), "traffic": spec.traffic, **_rules(spec)},
                              (f"data-{ds.key}",)))
                     targets = [d for d in spec.datasets if d.key == ds.key or spec.cross_dataset]
                     for target in targets:
@@ -124,10 +124,17 @@ def matrix_cells(spec: MatrixSpec) -> list[Cell]:
     return sorted(cells.values(), key=lambda c: priority[c.kind])  # stable: long training cells start first
 
 
+def _rules(spec_or_params: MatrixSpec | Mapping[str, Any]) -> dict:
+    """The task rules as a cell parameter / env argument, absent for the default (`paper`) so existing
+    cells keep their parameters."""
+    rules = spec_or_params.rules if isinstance(spec_or_params, MatrixSpec) else spec_or_params.get("rules", "paper")
+    return {} if rules == "paper" else {"rules": rules}
+
+
 def _eval_cell(agent: str, train: str, dataset: str, count: int, sigma: float, spec: MatrixSpec) -> Cell:
     return Cell(eval_id(agent, dataset, count, sigma), "eval",
                 {"agent": agent, "train_cell": train, "dataset": dataset, "count": count, "sigma": sigma,
-                 "seed": spec.eval_seed, "traffic": spec.traffic}, (train, f"data-{dataset}"))
+                 "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)}, (train, f"data-{dataset}"))
 
 
 # ----------------------------------------------------------------------------- execution
@@ -271,7 +278,7 @@ def _train_cell(p: Mapping[str, Any], run_dir: Path, out: Path, context: Mapping
     config = TrainConfig(algo=p["algo"], srpl=bool(p["srpl"]), seed=int(p["seed"]),
                          total_steps=int(p["total_steps"]), steps_per_epoch=int(p["steps_per_epoch"]),
                          num_workers=int(p["num_workers"]), hidden_sizes=tuple(p["hidden_sizes"]),
-                         env_kwargs={"scenarios": split["train"], "traffic": p["traffic"],
+                         env_kwargs={"scenarios": split["train"], "traffic": p["traffic"], **_rules(p),
                                      "cache_root": _cache_root(context)},
                          **overrides)
     run = Path(train(config, out / "run", progress=bool(context.get("cell_progress", False))))
@@ -295,8 +302,10 @@ def _eval_cell_run(p: Mapping[str, Any], run_dir: Path, out: Path, context: Mapp
     split = read_split(run_dir, p["dataset"])
     scenarios = split["val"][: int(p["count"])]
     policy = "expert" if p["agent"] == "expert" else _load_agent(run_dir, p["train_cell"])
+    from srpl_sumo.env.config import DrivingConfig
+
     df = evaluate_policy(policy, scenarios, traffic=p["traffic"], episodes=None, noise_sigma=float(p["sigma"]),
-                         seed=int(p["seed"]), cache_root=_cache_root(context),
+                         seed=int(p["seed"]), cache_root=_cache_root(context), config=DrivingConfig(**_rules(p)),
                          progress=bool(context.get("cell_progress", False)))
     broken = df["scenario_id"].isna() | (df["scenario_id"].astype(str) == "") | df["reward"].isna()
     if broken.all():
@@ -315,7 +324,7 @@ def _obs_cell(p: Mapping[str, Any], run_dir: Path, out: Path, context: Mapping[s
     split = read_split(run_dir, p["dataset"])
     count = int(p["count"])
     env = ScenarioDrivingEnv(scenarios=split["val"], traffic=p["traffic"], sampling="sequential",
-                             config=DrivingConfig(ego_control="log_replay"), cache_root=_cache_root(context))
+                             config=DrivingConfig(ego_control="log_replay", **_rules(p)), cache_root=_cache_root(context))
     per_scenario: list[np.ndarray] = []
     try:
         for i in range(env.num_scenarios):

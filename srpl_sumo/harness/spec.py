@@ -90,6 +90,8 @@ class MatrixSpec:
     """Seed of every evaluation (same for all agents: paired by scenario)."""
     traffic: str = "reactive"
     """Background traffic mode of training and evaluation (the study: reactive)."""
+    rules: str = "paper"
+    """Task rules of training and evaluation: `paper` (the study's text) or `metadrive` (MetaDrive 0.4.3's)."""
     cross_dataset: bool = True
     """Also evaluate every agent zero-shot on the other datasets' validation sets (Table II)."""
     robustness_sigmas: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2)
@@ -136,6 +138,8 @@ class MatrixSpec:
             v = getattr(self, name)
             if any(not math.isfinite(s) or s < 0 for s in v):
                 _fail(cls, name, "noise levels must be finite and >= 0", v)
+        if self.rules not in ("paper", "metadrive"):
+            _fail(cls, "rules", "must be 'paper' or 'metadrive'", self.rules)
         if self.traffic not in ("reactive", "replay", "none"):
             _fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
 
