@@ -21,8 +21,8 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     Scenarios are taken in order (`episodes=None`: each once; more episodes cycle through them).
     "expert" replays the logged ego through the same env (`ego_control="log_replay"`); "random"
     draws uniform actions from a generator seeded with `seed`. Lidar noise of `noise_sigma` is added
-    by `LidarNoise`. Columns: `EPISODE_COLUMNS` plus episode, scenario_index, traffic, noise_sigma,
-    seed, simulation_error.
+    by `LidarNoise`. Columns: `EPISODE_COLUMNS` plus episode, scenario_index, outcome (the episode's one
+    outcome), traffic, rules, noise_sigma, seed, simulation_error.
     """
     from tqdm import tqdm
 
@@ -70,7 +70,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
                 done = terminated or truncated
             ep = info["episode"]
             rows.append({**{c: ep[c] for c in EPISODE_COLUMNS}, "episode": k, "scenario_index": index,
-                         "simulation_error": info.get("simulation_error", "")})
+                         "outcome": ep.get("outcome", ""), "simulation_error": info.get("simulation_error", "")})
     finally:
         env.close()
     df = pd.DataFrame(rows)
@@ -78,6 +78,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
         if c not in df:
             df[c] = np.nan
     df["traffic"] = traffic
+    df["rules"] = base.config.rules
     df["noise_sigma"] = float(noise_sigma)
     df["seed"] = int(seed)
     lead = list(EPISODE_COLUMNS)

@@ -128,3 +128,17 @@ def test_one_outcome_when_arrival_and_out_of_road_coincide(cache, rules, outcome
     assert not (ep["success"] and ep["out_of_road"])
     assert r == 10.0 if outcome == "success" else info["reward_terminal"] == -5.0
     env.close()
+
+
+def test_box_touches_segments_geometry():
+    from srpl_sumo.env.lines import box_touches_segments
+
+    box = np.array([[-2.0, -1.0], [2.0, -1.0], [2.0, 1.0], [-2.0, 1.0]])
+    crossing = np.array([[0.0, -5.0, 0.0, 5.0]])
+    inside = np.array([[-0.5, 0.0, 0.5, 0.0]])
+    beside = np.array([[-10.0, 1.2, 10.0, 1.2]])
+    corner_miss = np.array([[2.1, 1.5, 3.0, 0.5]])  # passes the corner outside the box
+    assert box_touches_segments(box, crossing) and box_touches_segments(box, inside)
+    assert not box_touches_segments(box, beside) and not box_touches_segments(box, corner_miss)
+    assert box_touches_segments(box, np.vstack([beside, crossing]))
+    assert not box_touches_segments(box, np.zeros((0, 4)))
