@@ -156,8 +156,12 @@ class MatrixSpec:
         return cls(**d)
 
     def spec_hash(self) -> str:
-        """Short content hash: two specs with the same hash produce the same cells."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:10]
+        """Short content hash: two specs with the same hash produce the same cells. The default rules
+        (`paper`) are left out, so runs made before the field existed keep their names."""
+        d = self.to_dict()
+        if d.get("rules") == "paper":
+            del d["rules"]
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
 
     def dataset(self, key: str) -> DatasetSpec:
         for d in self.datasets:

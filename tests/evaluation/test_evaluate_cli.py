@@ -27,3 +27,16 @@ def test_evaluate_missing_checkpoint_is_one_line(shared_scenarios, tmp_path, cap
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nope.pt" in err
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_evaluate_with_metadrive_rules_records_them(shared_scenarios, tmp_path):
+    import json
+
+    out = tmp_path / "expert_md.csv"
+    scenarios = str(shared_scenarios / "womd_scenarionet")
+    assert main(["evaluate", "--policy", "expert", "--scenarios", scenarios, "--traffic", "replay",
+                 "--rules", "metadrive", "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert (df.rules == "metadrive").all() and (df.outcome == "success").all()
+    assert not (df.success & df.out_of_road).any()
+    assert json.loads(out.with_suffix(".csv.meta.json").read_text())["rules"] == "metadrive"

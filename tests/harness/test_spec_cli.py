@@ -42,7 +42,8 @@ def test_spec_round_trips_and_hashes():
 @pytest.mark.parametrize("change,message", [
     ({"algos": ("sac",)}, "MatrixSpec.algos"), ({"seeds": (0, 0)}, "MatrixSpec.seeds"),
     ({"total_steps": 0}, "MatrixSpec.total_steps"), ({"robustness_sigmas": (-0.1,)}, "MatrixSpec.robustness_sigmas"),
-    ({"datasets": ()}, "MatrixSpec.datasets"), ({"traffic": "chaos"}, "MatrixSpec.traffic")])
+    ({"datasets": ()}, "MatrixSpec.datasets"), ({"traffic": "chaos"}, "MatrixSpec.traffic"),
+    ({"rules": "carla"}, "MatrixSpec.rules")])
 def test_spec_validation_names_the_field(change, message):
     with pytest.raises(ValueError, match=message):
         PRESETS["smoke"].narrowed(**change)
@@ -68,6 +69,16 @@ def test_cli_narrows_the_preset(tmp_path):
     assert spec.steps_per_epoch == 100 and spec.datasets[0].source == str(tmp_path.resolve())
     assert spec.datasets[1].synthetic
     assert cli.run_name(spec) == f"smoke-{spec.spec_hash()}"
+
+
+def test_cli_selects_the_task_rules():
+    cli = _cli()
+    spec = cli.resolve_spec(cli.build_parser().parse_args(["--preset", "smoke", "--rules", "metadrive"]))
+    assert spec.rules == "metadrive" and spec.to_dict()["rules"] == "metadrive"
+    assert spec.spec_hash() != PRESETS["smoke"].spec_hash() and cli.run_name(spec) != "smoke"
+    assert cli.resolve_spec(cli.build_parser().parse_args(["--preset", "smoke"])).rules == "paper"
+    old = {k: v for k, v in PRESETS["smoke"].to_dict().items() if k != "rules"}  # a spec.json from before the field
+    assert MatrixSpec.from_dict(old) == PRESETS["smoke"]
 
 
 def test_cli_rejects_unknown_algorithm(capsys):
