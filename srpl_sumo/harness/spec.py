@@ -85,6 +85,8 @@ class MatrixSpec:
     """Seed of every evaluation (same for all agents: paired by scenario)."""
     traffic: str = "reactive"
     """Background traffic mode of training and evaluation (the study: reactive)."""
+    rules: str = "paper"
+    """Task rules of training and evaluation: `paper` (the study's text) or `metadrive` (MetaDrive 0.4.3's)."""
     cross_dataset: bool = True
     """Also evaluate every agent zero-shot on the other datasets' validation sets (Table II)."""
     robustness_sigmas: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2)
@@ -128,6 +130,8 @@ class MatrixSpec:
             v = getattr(self, name)
             if any(not math.isfinite(s) or s < 0 for s in v):
                 checks.fail(cls, name, "noise levels must be finite and >= 0", v)
+        if self.rules not in ("paper", "metadrive"):
+            checks.fail(cls, "rules", "must be 'paper' or 'metadrive'", self.rules)
         if self.traffic not in ("reactive", "replay", "none"):
             checks.fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
 
@@ -144,8 +148,12 @@ class MatrixSpec:
         return cls(**d)
 
     def spec_hash(self) -> str:
-        """Short content hash: two specs with the same hash produce the same cells."""
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:10]
+        """Short content hash: two specs with the same hash produce the same cells. The default rules
+        (`paper`) are left out, so runs made before the field existed keep their names."""
+        d = self.to_dict()
+        if d.get("rules") == "paper":
+            del d["rules"]
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
 
     def dataset(self, key: str) -> DatasetSpec:
         for d in self.datasets:
