@@ -1,4 +1,4 @@
-"""The drivable area: union of lane surfaces (+ data-marked road), and its boundary segments.
+"""The drivable area: the road surface the data shows (lanes and what `road_surface` adds), and its boundary segments.
 
 The side detector ray-casts against `boundary_segments` and the out-of-road cost asks `contains`, both
 every step, so the polygon is simplified and prepared, and stored as WKB + a segment array that load
@@ -15,10 +15,13 @@ import shapely
 
 from ..scenario.model import Scenario
 from ..utils.io import atomic_write
+from . import road_surface
 from .lane_graph import _clean_xy, _lane_width
 from .settings import NetSettings
 
-_ROAD_AREA_KINDS = ("driveway", "speed_bump")
+_ROAD_AREA_KINDS = ("driveway", "speed_bump", "parking", "parking_lot", "carpark_area", "drivable_area")
+"""Area kinds (any case) that are road surface: WOMD/GPUDrive driveways and speed bumps, car parks and
+drivable-area polygons where a converter keeps them."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,30 +69,9 @@ def boundary_segments(geometry: shapely.Geometry) -> np.ndarray:
     return np.concatenate([np.hstack([r[:-1], r[1:]]) for r in rings if len(r) >= 2]).astype(np.float64)
 
 
-def _ray_hits(origins: np.ndarray, dirs: np.ndarray, seg: np.ndarray, reach: float) -> np.ndarray:
-    """Distance along each ray to the nearest segment within `reach` (inf where none)."""
-    p = seg[:, :2][None]
-    r = (seg[:, 2:] - seg[:, :2])[None]
-    o = origins[:, None]
-    d = dirs[:, None]
-    denom = d[..., 0] * r[..., 1] - d[..., 1] * r[..., 0]
-    q = p - o
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (q[..., 0] * r[..., 1] - q[..., 1] * r[..., 0]) / denom
-        u = (q[..., 0] * d[..., 1] - q[..., 1] * d[..., 0]) / denom
-    ok = (np.abs(denom) > 1e-9) & (t > 0) & (t <= reach) & (u >= 0) & (u <= 1)
-    return np.where(ok, t, np.inf).min(axis=1)
-
-
-def _shoulders(scenario: Scenario, s: NetSettings) -> list:
-    """Road between a lane and the road edge beside it (shoulders, parking strips, lanes missing from
-    the map): strips from the lane's border to the edge, where an edge lies within reach."""
-    segs = [np.hstack([p.points[:-1], p.points[1:]]) for p in scenario.map.road_edges if len(p.points) >= 2]
-    if not segs:
-        return []
-    seg = np.concatenate(segs)
-    tree = shapely.STRtree(shapely.linestrings(seg.reshape(-1, 2, 2)))
-    strips = []
+def _lane_samples(scenario: Scenario, s: NetSettings) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Per car lane: points every ~2 m along the centreline, unit tangents, half width."""
+    out = []
     for lane in scenario.map.lanes:
         if not lane.lane_type.carries_cars:
             continue
@@ -101,29 +83,11 @@ def _shoulders(scenario: Scenario, s: NetSettings) -> list:
         pts = shapely.get_coordinates(shapely.line_interpolate_point(line, np.linspace(0, 1, n + 1), normalized=True))
         tangent = np.gradient(pts, axis=0)
         tangent /= np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-9)[:, None]
-        half = 0.5 * _lane_width(lane, line.length, s)
-        near = tree.query(line.buffer(half + s.shoulder_reach_m, quad_segs=1))
-        if len(near) == 0:
-            continue
-        local = seg[near]
-        for sign in (1.0, -1.0):
-            normal = sign * np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-            hit = _ray_hits(pts, normal, local, half + s.shoulder_reach_m)
-            ok = np.isfinite(hit) & (hit > half)
-            i = np.flatnonzero(ok[:-1] & ok[1:])
-            if len(i) == 0:
-                continue
-            far = pts + normal * np.where(ok, hit, 0.0)[:, None]
-            quads = np.stack([pts[i], pts[i + 1], far[i + 1], far[i], pts[i]], axis=1)
-            g = shapely.polygons(quads)
-            strips.extend(g[shapely.is_valid(g) & (shapely.area(g) > 0)].tolist())
-    return strips
+        out.append((pts, tangent, 0.5 * _lane_width(lane, line.length, s)))
+    return out
 
 
-def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None) -> DrivableArea:
-    """Lane surfaces (centreline buffered by width/2 + margin, or the data's lane polygon), driveways,
-    slivers closed, simplified."""
-    s = settings or NetSettings()
+def _lane_surfaces(scenario: Scenario, s: NetSettings) -> list:
     parts = []
     for lane in scenario.map.lanes:
         xy = _clean_xy(lane.centerline)
@@ -135,12 +99,33 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
         parts.append(line.buffer(width / 2 + s.drivable_margin_m, quad_segs=4))
         if lane.polygon is not None and len(lane.polygon) >= 3:
             parts.append(shapely.make_valid(shapely.Polygon(lane.polygon)).buffer(s.drivable_margin_m, quad_segs=2))
+    return parts
+
+
+def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None) -> DrivableArea:
+    """The road surface: lane surfaces (centreline buffered by width/2 + margin, or the data's lane
+    polygon), shoulders up to a road edge, uncovered gaps between lane groups, data-marked road areas
+    (driveways, car parks), faces of closed road-edge outlines, and where moving logged vehicles drove
+    (see `road_surface`); slivers closed, simplified."""
+    s = settings or NetSettings()
+    parts = _lane_surfaces(scenario, s)
+    lane_surface = shapely.union_all(parts) if parts else shapely.Polygon()
+    edges = road_surface.edge_segments(scenario)
+    kerbs = road_surface.edge_segments(scenario, outlines=False)  # outlines fill their faces whole
+    samples = _lane_samples(scenario, s) if (s.shoulder_reach_m > 0 or s.lane_gap_fill_m > 0) else []
     if s.shoulder_reach_m > 0:
-        parts.extend(_shoulders(scenario, s))
+        parts.extend(road_surface.shoulders(samples, kerbs, s))
+    parts.extend(road_surface.lane_gaps(samples, lane_surface, edges, s))
     if s.drivable_include_driveways:
         for area in scenario.map.other_areas:
             if area.kind.lower() in _ROAD_AREA_KINDS and len(area.points) >= 3:
                 parts.append(shapely.make_valid(shapely.Polygon(area.points)))
+    evidence = road_surface.vehicle_evidence(scenario, s)
+    if evidence is not None:
+        parts.append(evidence)
+    if s.drivable_road_edge_rings:
+        support = lane_surface if evidence is None else shapely.union(lane_surface, evidence)
+        parts.extend(road_surface.ring_faces(scenario, support))
     if not parts:
         geom = shapely.Polygon()
     else:

@@ -7,7 +7,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-CONVERTER_VERSION = "3"
+CONVERTER_VERSION = "4"
 """Bumped whenever the conversion changes its output for the same scenario and settings."""
 
 
@@ -55,6 +55,19 @@ class NetSettings:
     parking strips, lanes the map leaves out); 0 turns it off."""
     drivable_include_driveways: bool = True
     """Add data-marked driveways to the drivable area (WOMD marks them; vehicles park and turn there)."""
+    lane_gap_fill_m: float = 4.0
+    """An uncovered gap of at most this between a lane and a parallel lane surface, with no road edge
+    in it, is road (painted medians, gaps between lane groups); 0 turns it off."""
+    drivable_road_edge_rings: bool = True
+    """Closed road-edge rings fill by the even-odd rule: drivable-area outlines whole, other rings
+    where lanes or logged drives lie inside (see `road_surface.ring_faces`)."""
+    drivable_from_logged_vehicles: bool = True
+    """Where moving logged vehicles other than the ego drove is road (car-park aisles, driveways, lanes
+    missing from the map)."""
+    evidence_step_stride: int = 2
+    """Logged-vehicle evidence uses every n-th valid box of a track (boxes overlap from step to step)."""
+    evidence_shrink_m: float = 0.2
+    """Each evidence box is shrunk by this on every side (detections are drawn a little large)."""
     match_step_stride: int = 3
     """Map matching uses every n-th valid position of a track."""
     match_delta_m: float = 8.0
@@ -94,10 +107,12 @@ class NetSettings:
         for name in ("link_heading_deg", "group_heading_deg", "match_heading_deg"):
             if not 0 < getattr(self, name) < 90:
                 raise ValueError(f"NetSettings.{name} must be in (0, 90) degrees, got {getattr(self, name)!r}")
-        for name in ("speed_floor_mps", "shoulder_reach_m", "drivable_margin_m", "drivable_close_m", "drivable_simplify_m",
+        for name in ("speed_floor_mps", "shoulder_reach_m", "lane_gap_fill_m", "evidence_shrink_m", "drivable_margin_m", "drivable_close_m", "drivable_simplify_m",
                      "parked_displacement_m"):
             if getattr(self, name) < 0:
                 raise ValueError(f"NetSettings.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.evidence_step_stride < 1:
+            raise ValueError(f"NetSettings.evidence_step_stride must be >= 1, got {self.evidence_step_stride!r}")
         if self.match_step_stride < 1:
             raise ValueError(f"NetSettings.match_step_stride must be >= 1, got {self.match_step_stride!r}")
         if not 0 <= self.route_min_fit <= 1:

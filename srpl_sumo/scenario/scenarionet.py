@@ -72,6 +72,17 @@ def polyline_group(kind: str) -> str:
     return "other"
 
 
+DRIVABLE_OUTLINE_KIND = "DRIVABLE_AREA_BOUNDARY"
+"""Kind given to the drivable-area outline rings of ScenarioNet's nuScenes converter: it writes the
+boundary of the map's drivable area as closed `ROAD_LINE_SOLID_SINGLE_WHITE` polylines with ids
+`boundary_<n>`; they are kerbs (road edges), not painted lines."""
+
+
+def _is_drivable_outline(fid: str, kind: str, pts: np.ndarray) -> bool:
+    return (fid.startswith("boundary_") and kind.upper() == "ROAD_LINE_SOLID_SINGLE_WHITE" and len(pts) >= 4
+            and float(np.hypot(*(pts[0] - pts[-1]))) < 1.0)
+
+
 def scenario_from_dict(raw: Any, path: str) -> Scenario:
     """Convert an unpickled ScenarioNet dict; every problem is a ScenarioError naming the field."""
     if not isinstance(raw, Mapping):
@@ -131,6 +142,8 @@ def scenario_from_dict(raw: Any, path: str) -> Scenario:
             dropped += 1
             continue
         group = f.get("srpl_group") or polyline_group(kind)
+        if group == "road_line" and _is_drivable_outline(fid, kind, pts):
+            group, kind = "road_edge", DRIVABLE_OUTLINE_KIND
         if group not in groups:
             raise ScenarioError(path, f"{field}.srpl_group", f"unknown group {group!r}")
         groups[group].append(Polyline(id=fid, kind=kind, points=pts))
