@@ -12,7 +12,9 @@ from typing import Any, Sequence
 import gymnasium as gym
 import numpy as np
 
+from ..net.screening import unroutable_reason
 from ..scenario.model import Scenario
+from ..scenario.validate import screen_reason
 from ..sim.ego import BicycleModel, EgoParams, EgoState
 from ..sim.geometry import box_circles, box_corners, boxes_overlap, wrap_angle
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
@@ -199,6 +201,9 @@ class ScenarioDrivingEnv(gym.Env):
 
                 scenario = load(scenario)
             prep = _prepare(scenario, self.cache_root, self.config)
+            reason = screen_reason(scenario) or unroutable_reason(scenario, prep.converted)
+            if reason is not None:  # no driving task: refused (skipped, and counted, when sampling)
+                raise ValueError(reason)
             self._prepared[index] = prep
         return prep
 
@@ -223,7 +228,9 @@ class ScenarioDrivingEnv(gym.Env):
         for _ in range(min(self.num_scenarios, 20)):
             index = self._pick_index(options)
             try:
-                return self._start_episode(index)
+                obs, info = self._start_episode(index)
+                info["scenarios_skipped"] = len(self._failed)  # screened out or unreadable, when sampling
+                return obs, info
             except SimulationError as e:  # a broken SUMO state: restart it and try again
                 last_error = str(e)
                 self.session.close()

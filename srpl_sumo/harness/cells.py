@@ -229,7 +229,8 @@ def _data_cell(p: Mapping[str, Any], run_dir: Path, out: Path, context: Mapping[
              "requested": {"train": n_train, "val": n_val}}
     atomic_write_text(out / "stats.csv", _dataset_stats(train + val, p["dataset"]).to_csv(index=True))
     atomic_write_json(out / "split.json", split)
-    return {"train": len(train), "val": len(val), "failed": len(failed), "val_hash": split["val_hash"]}
+    return {"train": len(train), "val": len(val), "failed": len(failed), "val_hash": split["val_hash"],
+            "screened_out": sum(bool(x.get("screened_out")) for x in failed)}
 
 
 def _convert_all(files: list[Path], needed: int, cache_root: str, dataset: str,
@@ -238,7 +239,7 @@ def _convert_all(files: list[Path], needed: int, cache_root: str, dataset: str,
     dataset is not converted beyond what the split takes); a refused scenario is reported and dropped."""
     from tqdm import tqdm
 
-    from srpl_sumo.net import convert
+    from srpl_sumo.net.screening import screen_scenario
     from srpl_sumo.scenario import load
 
     usable, failed = [], []
@@ -248,9 +249,12 @@ def _convert_all(files: list[Path], needed: int, cache_root: str, dataset: str,
             if len(usable) >= needed:
                 break
             try:
-                convert(load(f), Path(cache_root))
+                reason = screen_scenario(load(f), cache_root)  # converts (cached); None: a driving task
             except Exception as exc:  # noqa: BLE001  (a scenario the converter refuses is listed, not fatal)
                 failed.append({"path": str(f), "error": _one_line(exc)})
+                continue
+            if reason is not None:
+                failed.append({"path": str(f), "error": reason, "screened_out": True})
                 continue
             usable.append(f)
             bar.update(1)

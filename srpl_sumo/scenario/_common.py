@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
-from .model import ObjectType, Track
+from .model import Lane, ObjectType, Track
 
 DEFAULT_LANE_WIDTH_M = 3.5
 """Lane width when the source gives none (GPUDrive) or only zeros (some WOMD lanes)."""
@@ -106,16 +106,69 @@ def make_track(track_id: str, kind: ObjectType, x: np.ndarray, y: np.ndarray, he
                  vy=clean(vy), valid=valid, length=clean(length), width=clean(width))
 
 
-def choose_ego(tracks: Sequence[Track]) -> str | None:
-    """The documented rule when a file names no ego: the fully valid, moving vehicle with the longest
-    path; failing that, the vehicle with the most valid samples (then the longest path)."""
+MIN_EGO_PATH_M = 5.0
+"""An ego whose logged path is shorter than this is parked: no driving task (screened out)."""
+EGO_MIN_VALID_STEPS = 21
+"""A vehicle chosen as ego is valid for at least this many steps (2 s at 10 Hz)."""
+EGO_MIN_ON_LANE = 0.5
+"""...and at least this fraction of its valid positions lie on a car lane (within half the lane's
+width + `EGO_LANE_SLACK_M` of its centreline, heading within 60 deg): a proxy, in the scenario stage,
+for a path the network stage can route."""
+EGO_LANE_SLACK_M = 1.0
+
+
+def choose_ego(tracks: Sequence[Track], lanes: Sequence[Lane] = ()) -> str | None:
+    """The documented rule when a file names no ego: among vehicles valid for at least
+    `EGO_MIN_VALID_STEPS` whose path is at least `MIN_EGO_PATH_M` and whose validity has no gap over 10% of its span, and (when lanes are given) that
+    drive on car lanes (`EGO_MIN_ON_LANE`), the one with the longest path; failing that, the longest
+    moving path; failing that, the vehicle with the most valid samples (a parked ego, which screening
+    then refuses). Full validity is not asked: a vehicle seen for 68 of 91 steps drives a real task."""
     vehicles = [t for t in tracks if t.object_type is ObjectType.VEHICLE]
-    moving = [t for t in vehicles if t.fully_valid and _span_m(t) > 2.0]
-    if moving:
-        return max(moving, key=lambda t: t.path_length_m()).id
+    moving = [t for t in vehicles if int(t.valid.sum()) >= EGO_MIN_VALID_STEPS and _gap_free(t)
+              and t.path_length_m() >= MIN_EGO_PATH_M]
+    on_lane = [t for t in moving if _on_lane_fraction(t, lanes) >= EGO_MIN_ON_LANE] if lanes else moving
+    for pool in (on_lane, moving):
+        if pool:
+            return max(pool, key=lambda t: (t.path_length_m(), int(t.valid.sum()))).id
     if vehicles:
         return max(vehicles, key=lambda t: (int(t.valid.sum()), t.path_length_m())).id
     return None
+
+
+def _gap_free(t: Track) -> bool:
+    """Valid for at least 90% of the steps between its first and last valid one (gaps are interpolated)."""
+    idx = np.flatnonzero(t.valid)
+    return len(idx) > 0 and len(idx) >= 0.9 * (idx[-1] - idx[0] + 1)
+
+
+def _on_lane_fraction(t: Track, lanes: Sequence[Lane]) -> float:
+    import shapely  # local: only files that name no ego need it
+
+    xy = t.xy[t.valid]
+    if len(xy) == 0:
+        return 0.0
+    heading = t.heading[t.valid]
+    lines, halves, lane_heading = [], [], []
+    for lane in lanes:
+        c = lane.centerline
+        if not lane.lane_type.carries_cars or len(c) < 2:
+            continue
+        seg_h = np.arctan2(np.diff(c[:, 1]), np.diff(c[:, 0]))
+        for k in range(len(c) - 1):
+            lines.append(c[k:k + 2])
+            halves.append(0.5 * float(np.mean(lane.width)) if lane.width.size else DEFAULT_LANE_WIDTH_M / 2)
+            lane_heading.append(seg_h[k])
+    if not lines:
+        return 0.0
+    tree = shapely.STRtree(shapely.linestrings(np.asarray(lines)))
+    reach = max(halves) + EGO_LANE_SLACK_M
+    pt, seg = tree.query(shapely.points(xy), predicate="dwithin", distance=reach)
+    if len(pt) == 0:
+        return 0.0
+    dist = shapely.distance(shapely.points(xy[pt]), tree.geometries[seg])
+    dh = np.abs((heading[pt] - np.asarray(lane_heading)[seg] + np.pi) % (2 * np.pi) - np.pi)
+    ok = (dist <= np.asarray(halves)[seg] + EGO_LANE_SLACK_M) & (dh <= np.radians(60.0))
+    return float(len(np.unique(pt[ok])) / len(xy))
 
 
 def _span_m(t: Track) -> float:

@@ -62,12 +62,16 @@ def _loaded(paths: list[str]):
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from .io import iter_scenarios
+    from .validate import screen_reason
 
     failed = 0
     try:
         for path, s in iter_scenarios(args.paths):
             if isinstance(s, ScenarioError):
                 _refuse(s)
+                failed += 1
+            elif (reason := screen_reason(s)) is not None:
+                _refuse(f"{reason} [screened out]")
                 failed += 1
             else:
                 print(f"{path}: ok: {s.scenario_id} ({s.dataset}, {s.num_steps} steps of {s.dt_s:g} s, "
@@ -89,6 +93,11 @@ def cmd_stats(args: argparse.Namespace) -> int:
     sets: dict[str, list] = {}
     for path, s in loaded:
         sets.setdefault(path.parent.name or str(path.parent), []).append(s)
+    from .validate import screen_reason
+
+    for _, s in loaded:  # per scenario: which are no driving task, and why
+        if (reason := screen_reason(s)) is not None:
+            _refuse(f"{reason} [screened out]")
     table = stats_table(sets)
     if args.json:
         print(json.dumps(json.loads(table.to_json(orient="index")), indent=2))

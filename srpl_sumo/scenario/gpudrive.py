@@ -164,6 +164,8 @@ def scenario_from_json(raw: Any, path: str) -> Scenario:
         else:
             groups[polyline_group(kind)].append(Polyline(id=rid, kind=kind, points=pts))
 
+    if by_rule:  # now with the lanes: a moving vehicle that drives on them
+        ego = choose_ego(tracks, lanes) or ego
     lights = []
     tl = raw.get("tl_states") or {}
     if not isinstance(tl, Mapping):

@@ -3,7 +3,8 @@
 Counting rules (ScenarioNet's): a track counts when it has at least one valid sample; "vehicles"
 counts every vehicle track, the ego included. The ego crosses an intersection when any valid ego
 position lies inside the surface of a lane marked `is_intersection` (centreline buffered by half its
-mean width, flat caps).
+mean width, flat caps). `screened_out` (per scenario: the reason, per set: how many) names the scenarios
+that are no driving task (`validate.screen_reason`); they still count in the means.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import pandas as pd
 import shapely
 
 from .model import ObjectType, Scenario
+from .validate import screen_reason
 
 STAT_COLUMNS = (
     "count",
@@ -25,6 +27,7 @@ STAT_COLUMNS = (
     "cyclists",
     "duration_s",
     "lanes",
+    "screened_out",
 )
 
 
@@ -76,6 +79,7 @@ def scenario_stats(s: Scenario) -> dict:
         "ego_crosses_intersection": ego_crosses_intersection(s),
         "duration_s": s.duration_s,
         "lanes": len(s.map.lanes),
+        "screened_out": screen_reason(s) or "",
     }
 
 
@@ -107,4 +111,5 @@ def _summary(f: pd.DataFrame) -> dict[str, float]:
         "cyclists": float(f["cyclists"].mean()),
         "duration_s": float(f["duration_s"].mean()),
         "lanes": float(f["lanes"].mean()),
+        "screened_out": int((f["screened_out"] != "").sum()),
     }

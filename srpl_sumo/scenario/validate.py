@@ -7,6 +7,9 @@ Rules (documented thresholds):
 - every valid sample of every track is finite, |x|, |y| <= 1e7 m, |v| <= 150 m/s, sizes >= 0;
 - lane, road-edge, road-line and area points are finite and within 1e7 m; lane widths finite > 0;
 - at least one usable lane: carries cars, >= 2 points, >= 1 m long.
+
+Screening (`screen_reason`, separate because a parked ego is readable data, just no driving task):
+the ego's logged path must be at least `MIN_EGO_PATH_M` (5 m); `net.screening` adds routability.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import math
 
 import numpy as np
 
-from ._common import ABSURD_COORDINATE_M
+from ._common import ABSURD_COORDINATE_M, MIN_EGO_PATH_M
 from .errors import ScenarioError
 from .model import ObjectType, Scenario
 
@@ -101,3 +104,13 @@ def _check_points(path: str, field: str, pts: np.ndarray) -> None:
         raise ScenarioError(path, field, "non-finite coordinate")
     if pts.size and np.abs(pts).max() > ABSURD_COORDINATE_M:
         raise ScenarioError(path, field, f"absurd coordinate {float(np.abs(pts).max()):.6g} m")
+
+
+def screen_reason(s: Scenario) -> str | None:
+    """One line `PATH: FIELD: reason` when the scenario is no driving task (parked ego), else None."""
+    path = s.source_path or s.scenario_id
+    length = s.ego.path_length_m()
+    if length < MIN_EGO_PATH_M:
+        return str(ScenarioError(path, f"tracks[{s.ego_id}]",
+                                 f"parked ego: logged path {length:.1f} m < {MIN_EGO_PATH_M:g} m (no driving task)"))
+    return None
