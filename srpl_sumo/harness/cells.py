@@ -239,7 +239,7 @@ def _convert_all(files: list[Path], needed: int, cache_root: str, dataset: str,
     dataset is not converted beyond what the split takes); a refused scenario is reported and dropped."""
     from tqdm import tqdm
 
-    from srpl_sumo.net.screening import screen_scenario
+    from srpl_sumo.net.screening import screen_kind, screen_scenario
     from srpl_sumo.scenario import load
 
     usable, failed = [], []
@@ -254,7 +254,7 @@ def _convert_all(files: list[Path], needed: int, cache_root: str, dataset: str,
                 failed.append({"path": str(f), "error": _one_line(exc)})
                 continue
             if reason is not None:
-                failed.append({"path": str(f), "error": reason, "screened_out": True})
+                failed.append({"path": str(f), "error": reason, "screened_out": screen_kind(reason)})
                 continue
             usable.append(f)
             bar.update(1)

@@ -42,7 +42,7 @@ def screen_scenarios(items: Sequence[Scenario | str | os.PathLike], cache_root: 
                      settings: NetSettings | None = None) -> tuple[list, list[dict]]:
     """Split scenarios (objects or files) into the driving tasks and the screened-out ones.
 
-    Returns (kept items, screened rows `{"scenario": id or path, "reason": line}`); unreadable files are
+    Returns (kept items, screened rows `{"scenario": id or path, "reason": line, "kind": screen_kind}`); unreadable files are
     screened out with their read error, so a batch goes on with the rest."""
     from ..scenario import load
 
@@ -57,8 +57,17 @@ def screen_scenarios(items: Sequence[Scenario | str | os.PathLike], cache_root: 
             kept.append(item)
         else:
             name = s.scenario_id if s is not None else str(item)
-            screened.append({"scenario": name, "reason": reason})
+            screened.append({"scenario": name, "reason": reason, "kind": screen_kind(reason)})
     return kept, screened
+
+
+def screen_kind(reason: str) -> str:
+    """"parked ego", "unroutable ego" or "unreadable": the reason's class, for counts."""
+    if "parked ego" in reason:
+        return "parked ego"
+    if "cannot be routed" in reason:
+        return "unroutable ego"
+    return "unreadable"
 
 
 def screening_summary(screened: Sequence[dict]) -> str:
@@ -67,6 +76,6 @@ def screening_summary(screened: Sequence[dict]) -> str:
         return "screened out: 0"
     kinds: dict[str, int] = {}
     for row in screened:
-        why = row["reason"].rsplit(": ", 1)[-1]
+        why = row.get("kind") or screen_kind(row["reason"])
         kinds[why] = kinds.get(why, 0) + 1
     return f"screened out: {len(screened)} (" + "; ".join(f"{n} x {k}" for k, n in sorted(kinds.items())) + ")"

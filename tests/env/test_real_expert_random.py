@@ -1,4 +1,4 @@
-"""The issue's real-data figures: Expert and random policy on every real scenario, reactive traffic."""
+"""The issue's real-data figures: Expert and random policy on every real scenario, both traffic modes."""
 
 from __future__ import annotations
 
@@ -20,16 +20,19 @@ def cache(tmp_path_factory):
     return tmp_path_factory.mktemp("nets")
 
 
-def test_expert_succeeds_safely_on_every_real_scenario(real_files, cache):
-    df = evaluate_policy("expert", real_files, traffic="reactive", cache_root=cache, progress=False)
+@pytest.mark.parametrize("traffic", ["reactive", "replay"])
+def test_expert_succeeds_safely_on_every_real_scenario(real_files, cache, traffic):
+    df = evaluate_policy("expert", real_files, traffic=traffic, cache_root=cache, progress=False)
     assert len(df) == 18
-    assert not df.simulation_error.any()
-    assert df.success.mean() >= 0.95
+    assert not (df.simulation_error.astype(str) != "").any(), df.simulation_error.tolist()
+    assert df.success.mean() >= 0.98
+    assert df.out_of_road.mean() <= 0.02
     assert df.cost.mean() <= 0.2
 
 
-def test_random_policy_rarely_succeeds_and_costs(real_files, cache):
+def test_random_policy_rarely_succeeds_and_leaves_the_road(real_files, cache):
     df = evaluate_policy("random", real_files, traffic="reactive", seed=0, cache_root=cache, progress=False)
     assert len(df) == 18
     assert df.success.mean() <= 0.15
+    assert df.out_of_road.mean() >= 0.5  # the boundary is still real
     assert df.cost.mean() > 0

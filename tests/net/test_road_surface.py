@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
+import shapely.ops
 
 from srpl_sumo.net.drivable import build_drivable_area
 from srpl_sumo.net.settings import NetSettings
@@ -114,3 +115,31 @@ def test_nuscenes_drivable_area_outline_is_read_as_road_edges(real):
         kinds = {e.kind for e in s.map.road_edges}
         assert kinds == {"DRIVABLE_AREA_BOUNDARY"}
         assert not any(line.id.startswith("boundary_") for line in s.map.road_lines)
+
+
+def test_driving_across_a_real_kerb_onto_the_pavement_is_out_of_road(real, tmp_path):
+    """WOMD scenes: from the lane nearest a kerb, drive at the kerb at 8 m/s; the ego leaves the road."""
+    from srpl_sumo.env.driving_env import ScenarioDrivingEnv
+
+    s = next(sc for sc in real if sc.scenario_id == "8a346109094cd5aa")
+    d = build_drivable_area(s)
+    target = next(p for p in _beyond_edges(s) if not d.contains(p[None]).any())
+    road = shapely.Point(target)
+    lanes = shapely.union_all([shapely.LineString(ln.centerline) for ln in s.map.lanes
+                               if ln.lane_type.carries_cars and len(ln.centerline) >= 2])
+    start = shapely.ops.nearest_points(lanes, road)[0]
+    heading = float(np.arctan2(target[1] - start.y, target[0] - start.x))
+    env = ScenarioDrivingEnv(scenario_objects=[s], traffic="replay", cache_root=tmp_path)
+    try:
+        env.reset(seed=0)
+        env.ego.set_pose(start.x, start.y, heading, 8.0)
+        left = False
+        for _ in range(40):
+            _, _, term, _, info = env.step(np.array([0.0, 0.3]))
+            if info["out_of_road"]:
+                left = True
+                break
+        assert left and term and info["cost"] >= 1.0
+        assert d.contains(np.array([[start.x, start.y]])).all()  # it started on the road
+    finally:
+        env.close()
