@@ -260,7 +260,7 @@ class ScenarioDrivingEnv(gym.Env):
                               scenario=prep.scenario.scenario_id)
             self.sumo_ego = SumoEgo(self.session, prep.ego_route_id, prep.ego_params.length_m,
                                     prep.ego_params.width_m)
-            self.traffic.start(self.session)
+            self.traffic.start(self.session, ego=self.sumo_ego)
             self._place_ego()
             self.session.step()  # inserts the step-0 vehicles; SUMO time 0.1 s is log step first_step
         self.t = 0

@@ -38,6 +38,14 @@ lights off: the log already holds when each vehicle crossed, SUMO's own yielding
 POSITION_GAIN_PER_S = 1.0
 """Reactive guidance: commanded speed = logged speed + gain x (logged - SUMO position along the heading)."""
 MAX_CORRECTION_MPS = 5.0
+EGO_LOOKAHEAD_M = 25.0
+"""Reactive vehicles see the ego when any part of its footprint lies ahead within this distance..."""
+EGO_LATERAL_MARGIN_M = 0.3
+"""...and within their own half width plus this of their heading line (the lanes they sweep), so a
+vehicle behind an ego straddling two lanes, or one merging towards it, brakes for it too."""
+EGO_BRAKE_MPS2 = 4.0
+EGO_MIN_GAP_M = 2.0
+"""Their speed is capped at sqrt(2 * EGO_BRAKE_MPS2 * (gap - EGO_MIN_GAP_M)): stopping short of the ego."""
 
 
 @dataclass(frozen=True)
@@ -170,10 +178,13 @@ class BackgroundTraffic:
         self._active: dict[str, int] = {}
         self._lane_speed: dict[str, float] = {}
         self.sumo = None
+        self._ego: SumoEgo | None = None
 
-    def start(self, session: SumoSession) -> None:
-        """Insert the vehicles that depart at step 0 (call right after the scenario is loaded)."""
+    def start(self, session: SumoSession, ego: "SumoEgo | None" = None) -> None:
+        """Insert the vehicles that depart at step 0 (call right after the scenario is loaded).
+        `ego`: the ego's stand-in, whose footprint reactive vehicles brake for on every lane."""
         self.sumo = session.sumo
+        self._ego = ego
         self._active.clear()
         self._subscribed.clear()
         self._pending.clear()
@@ -202,6 +213,8 @@ class BackgroundTraffic:
                      + (o.front_y[r, next_step] - self._last_front[:, 1]) * np.sin(self._last_heading))
             correction = np.minimum(np.maximum(POSITION_GAIN_PER_S * along, -MAX_CORRECTION_MPS), MAX_CORRECTION_MPS)
             guide[r] = np.where(o.valid[r, next_step], np.maximum(guide[r] + correction, 0.0), guide[r])
+        if self._ego is not None and self._ego.pose is not None and len(self._last_rows):
+            self._brake_for_ego(guide)
         lost = []
         speeds = guide.tolist()  # Python floats: no numpy scalar per call
         for vid, row in self._active.items():
@@ -211,6 +224,24 @@ class BackgroundTraffic:
                 lost.append(vid)
         for vid in lost:
             self._lose(vid)
+
+    def _brake_for_ego(self, guide: np.ndarray) -> None:
+        """Cap the commanded speed of each reactive vehicle that has the ego's footprint ahead in its
+        path (SUMO's car following sees the ego only on the one lane it is matched to)."""
+        x, y, h, length, width = self._ego.pose
+        corners = box_corners(np.array([x]), np.array([y]), np.array([h]), np.array([length]), np.array([width]))[0]
+        r = self._last_rows
+        c, sn = np.cos(self._last_heading), np.sin(self._last_heading)
+        rel = corners[None, :, :] - self._last_front[:, None, :]
+        lon = rel[..., 0] * c[:, None] + rel[..., 1] * sn[:, None]
+        lat = -rel[..., 0] * sn[:, None] + rel[..., 1] * c[:, None]
+        half = 0.5 * self.objects.mean_width_m[r] + EGO_LATERAL_MARGIN_M
+        gap = lon.min(axis=1)
+        ahead = ((lon.max(axis=1) > 0) & (gap < EGO_LOOKAHEAD_M) & (lat.min(axis=1) <= half)
+                 & (lat.max(axis=1) >= -half))
+        if ahead.any():
+            safe = np.sqrt(2.0 * EGO_BRAKE_MPS2 * np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0))
+            guide[r[ahead]] = np.minimum(guide[r[ahead]], safe)
 
     def _insert(self, p: ReactivePlan, step: int) -> None:
         vehicle = self.sumo.vehicle
@@ -326,6 +357,9 @@ class SumoEgo:
     def __init__(self, session: SumoSession, route_id: str | None, length_m: float, width_m: float) -> None:
         self.sumo = session.sumo
         self.length_m = float(length_m)
+        self.width_m = float(width_m)
+        self.pose: tuple[float, float, float, float, float] | None = None
+        """Last placed centre pose and size (x, y, heading, length, width), for the traffic's braking."""
         self.has_route = bool(route_id)
         self.present = self._add(route_id, width_m)
 
@@ -354,6 +388,7 @@ class SumoEgo:
         `on_route`: the ego is known to be close to its logged path, so it is matched onto its own
         route (`keepRoute=1`, ~0.01 ms) instead of onto any lane (`keepRoute=2`, ~0.1-0.6 ms).
         """
+        self.pose = (x, y, heading, self.length_m, self.width_m)
         if not self.present:
             return
         fx, fy, angle = front_bumper(x, y, heading, self.length_m)
