@@ -12,11 +12,12 @@ from srpl_sumo.scenario import load_all
 
 
 def test_validate_real_folder_one_line_per_scenario(shared_scenarios, capsys):
-    assert main(["validate", str(shared_scenarios)]) == 0
+    assert main(["validate", str(shared_scenarios)]) == 1  # scene-0553's ego stands still all scene
     out = capsys.readouterr()
     lines = out.out.strip().splitlines()
-    assert len(lines) == 18 and all(": ok: " in line for line in lines)
-    assert out.err == ""
+    assert len(lines) == 17 and all(": ok: " in line for line in lines)
+    err = out.err.strip().splitlines()
+    assert len(err) == 1 and "scene-0553" in err[0] and "parked ego" in err[0] and "[screened out]" in err[0]
 
 
 def test_validate_mixed_exit_1_and_one_stderr_line(shared_scenarios, tmp_path, capsys):

@@ -94,8 +94,8 @@ def test_gpudrive_degrees_converted_and_ego_rule(shared_scenarios, real):
         assert np.concatenate(errors).mean() < 0.1, name
         if s.ego_chosen_by_rule:
             ego = s.ego
-            assert ego.fully_valid and s.ego_id in s.ego_candidates()
-            assert ego.path_length_m() == max(s.track(i).path_length_m() for i in s.ego_candidates())
+            assert ego.object_type is ObjectType.VEHICLE and ego.valid.sum() >= 21  # choose_ego's rule
+            assert ego.path_length_m() >= 5.0  # a moving ego, never a parked one when a vehicle moves
     units = {n: s.metadata["heading_unit"] for n, s in real.items() if s.metadata.get("source_format") == "gpudrive"}
     assert units["tfrecord-00001-of-00150_c9bbd79edc48bbcb.json"] == "deg"
     assert units["tfrecord-00000-of-00150_b065dcb23730589b.json"] == "rad"
