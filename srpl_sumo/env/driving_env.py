@@ -12,7 +12,9 @@ from typing import Any, Sequence
 import gymnasium as gym
 import numpy as np
 
+from ..net.screening import unroutable_reason
 from ..scenario.model import Scenario
+from ..scenario.validate import screen_reason
 from ..sim.ego import BicycleModel, EgoState
 from ..sim.geometry import box_circles, box_corners, boxes_overlap
 from ..sim.sensors import Lidar
@@ -132,6 +134,9 @@ class ScenarioDrivingEnv(gym.Env):
 
                 scenario = load(scenario)
             prep = prepare_scenario(scenario, self.cache_root, self.config)
+            reason = screen_reason(scenario) or unroutable_reason(scenario, prep.converted)
+            if reason is not None:  # no driving task: refused (skipped, and counted, when sampling)
+                raise ValueError(reason)
             self._prepared[index] = prep
         return prep
 
@@ -156,7 +161,9 @@ class ScenarioDrivingEnv(gym.Env):
         for _ in range(min(self.num_scenarios, 20)):
             index = self._pick_index(options)
             try:
-                return self._start_episode(index)
+                obs, info = self._start_episode(index)
+                info["scenarios_skipped"] = len(self._failed)  # screened out or unreadable, when sampling
+                return obs, info
             except SimulationError as e:  # a broken SUMO state: restart it and try again
                 last_error = str(e)
                 self.session.close()
@@ -192,7 +199,7 @@ class ScenarioDrivingEnv(gym.Env):
     def _start_sumo(self, prep: PreparedScenario, sumo_seed: int) -> None:
         self.session.load(prep.converted.net_file, prep.route_files, sumo_seed, scenario=prep.scenario.scenario_id)
         self.sumo_ego = SumoEgo(self.session, prep.ego_route_id, prep.ego_params.length_m, prep.ego_params.width_m)
-        self.traffic.start(self.session)
+        self.traffic.start(self.session, ego=self.sumo_ego)
         self._place_ego()
         self.session.step()  # inserts the step-0 vehicles; SUMO time 0.1 s is log step first_step
 

@@ -101,6 +101,8 @@ def scenario_from_json(raw: Any, path: str) -> Scenario:
         raise ScenarioError(path, "metadata", f"expected an object, got {type(md).__name__}")
     ego, by_rule = _ego(md, tracks, path)
     map_data, stop_signs = _map(roads, path)
+    if by_rule:  # now with the lanes: a moving vehicle that drives on them
+        ego = choose_ego(tracks, map_data.lanes) or ego
     lights = _traffic_lights(raw.get("tl_states") or {}, steps, path)
 
     metadata = {"source_format": "gpudrive", "name": raw.get("name"), "heading_unit": "deg" if degrees else "rad",
