@@ -3,8 +3,7 @@ validation, and (from the synthetic module) generated sets, statistics and rende
 
 from __future__ import annotations
 
-from typing import Any
-
+from ..utils.lazy import lazy_exports
 from .errors import ScenarioError
 from .io import find_scenario_files, iter_scenarios, load, load_all
 from .model import Lane, LaneType, MapData, ObjectType, Polyline, Scenario, Track
@@ -12,16 +11,9 @@ from .scenarionet import write_scenarionet, write_scenarionet_dataset
 from .tfrecord import write_tfrecord
 from .validate import validate_scenario
 
+# pandas and matplotlib load only when these are used
 _LAZY = {"generate_set": ".synthetic", "scenario_stats": ".stats", "stats_table": ".stats", "render_scenario": ".render"}
-
-
-def __getattr__(name: str) -> Any:
-    """`generate_set`, `scenario_stats`, `stats_table`, `render_scenario` load on first use."""
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+lazy_exports(__name__, _LAZY)
 
 
 __all__ = [
