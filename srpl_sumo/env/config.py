@@ -32,9 +32,10 @@ class DrivingConfig:
     horizon_factor: float = 1.5
     """Truncation after `horizon_factor` x the ego's logged steps (50 % slack to finish a slower drive)."""
     success_route_completion: float = 0.95
-    """Success (and termination) once route completion reaches this."""
+    """Success (and termination) once route completion reaches this (`paper` rules; `metadrive`: its own)."""
     terminate_on_out_of_road: bool = True
-    """End the episode when the ego leaves the drivable area."""
+    """End the episode when the ego leaves the drivable area (`paper` rules; out of road always ends a
+    `metadrive` episode, as in MetaDrive)."""
     terminate_on_crash: bool = False
     """End the episode on a crash (the cost is paid either way)."""
     out_of_road_corners: int = 1

@@ -268,7 +268,7 @@ class ScenarioDrivingEnv(gym.Env):
         ep.length += 1
 
     def _info(self, ev: StepEvents, outcome: StepOutcome, frame: ObjectFrame) -> dict[str, Any]:
-        hit_kinds = ev.hit_kinds
+        hit_kinds = ev.hit_kinds.tolist() if ev.crash else ()  # `in` on a numpy array is slow
         info: dict[str, Any] = {
             "cost": outcome.cost, "crash": ev.crash, "out_of_road": outcome.out_of_road,
             "route_completion": ev.route_completion, "arrive_dest": outcome.success, **outcome.terms,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass
+@dataclass(slots=True)
 class EpisodeState:
     """Where the ego is along its reference and the running totals of the episode."""
 
@@ -47,7 +47,7 @@ class EpisodeState:
                 "out_of_road": self.out_of_road, "length": self.length}
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class StepEvents:
     """What one step did, measured on the new ego pose and the traffic frame."""
 
@@ -73,7 +73,7 @@ class StepEvents:
     """Object circumcircles (centres, radii) of the frame, reused by the lidar."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class StepOutcome:
     """How the rules judged a step: episode end, reward terms and cost."""
 

@@ -10,6 +10,7 @@ ego's footprint box.
 from __future__ import annotations
 
 import numpy as np
+import shapely
 
 from ..scenario.model import Scenario
 
@@ -23,42 +24,18 @@ def continuous_line_segments(scenario: Scenario) -> np.ndarray:
     return out[np.isfinite(out).all(axis=1)]
 
 
-def box_touches_segments(box: np.ndarray, segments: np.ndarray) -> bool:
-    """Whether any segment (M, 4) meets the convex box (4, 2): crosses an edge or lies inside it."""
-    if len(segments) == 0:
-        return False
-    centre = box.mean(axis=0)
-    reach = float(np.max(np.hypot(*(box - centre).T)))
-    a, b = segments[:, :2], segments[:, 2:]
-    ab = b - a
-    t = np.clip(((centre - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-12), 0.0, 1.0)
-    near = np.hypot(*(a + t[:, None] * ab - centre).T) <= reach
-    if not near.any():
-        return False
-    a, b = a[near], b[near]
-    if _inside(box, a).any():
-        return True
-    for k in range(4):
-        if _segments_cross(box[k], box[(k + 1) % 4], a, b).any():
-            return True
-    return False
+class ContinuousLines:
+    """The lines as an STR-tree of segments: a footprint query costs about as much as one shapely call."""
 
+    def __init__(self, segments: np.ndarray) -> None:
+        self.segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+        self._tree = shapely.STRtree(shapely.linestrings(self.segments.reshape(-1, 2, 2))) if len(self.segments) else None
 
-def _inside(box: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Points inside a convex quadrilateral (either winding)."""
-    signs = []
-    for k in range(4):
-        p, q = box[k], box[(k + 1) % 4]
-        signs.append((q[0] - p[0]) * (pts[:, 1] - p[1]) - (q[1] - p[1]) * (pts[:, 0] - p[0]))
-    s = np.stack(signs)
-    return (s >= 0).all(axis=0) | (s <= 0).all(axis=0)
+    def __len__(self) -> int:
+        return len(self.segments)
 
-
-def _segments_cross(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Whether segment p-q meets each segment a-b (proper crossings and touching)."""
-    def orient(o, u, v):
-        return (u[..., 0] - o[..., 0]) * (v[..., 1] - o[..., 1]) - (u[..., 1] - o[..., 1]) * (v[..., 0] - o[..., 0])
-
-    d1, d2 = orient(a, b, p), orient(a, b, q)
-    d3, d4 = orient(p, q, a), orient(p, q, b)
-    return (d1 * d2 <= 0) & (d3 * d4 <= 0) & ~((d1 == 0) & (d2 == 0) & (d3 == 0) & (d4 == 0))
+    def touched_by(self, box: np.ndarray) -> bool:
+        """Whether the convex footprint box (4, 2) meets any line (crossing it or holding a piece of it)."""
+        if self._tree is None:
+            return False
+        return len(self._tree.query(shapely.polygons(box), predicate="intersects")) > 0

@@ -19,7 +19,7 @@ from ..sim.geometry import wrap_angle
 from ..sim.sensors import SideDetector
 from ..sim.traffic import LoggedObjects, ReactivePlan, reactive_plans
 from .config import DrivingConfig
-from .lines import continuous_line_segments
+from .lines import ContinuousLines, continuous_line_segments
 from .reference import ReferencePath
 
 if TYPE_CHECKING:  # the network stage is imported only when a scenario is converted
@@ -45,8 +45,8 @@ class PreparedScenario:
     horizon_steps: int
     route_files: list[str]
     ego_route_id: str | None
-    continuous_lines: np.ndarray
-    """(M, 4) solid road lines and road edges as segments (the `metadrive` rules' line test)."""
+    continuous_lines: ContinuousLines
+    """Solid road lines and road edges (the `metadrive` rules' line test)."""
 
     @property
     def ego_radius_m(self) -> float:
@@ -98,5 +98,5 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
         side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
         horizon_steps=int(math.ceil(config.horizon_factor * max(len(log) - 1, 1))),
         route_files=[str(converted.route_file)], ego_route_id=converted.ego_route_id or None,
-        continuous_lines=continuous_line_segments(scenario),
+        continuous_lines=ContinuousLines(continuous_line_segments(scenario)),
     )

@@ -22,7 +22,6 @@ import numpy as np
 
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
 from .episode import EpisodeState, StepEvents, StepOutcome
-from .lines import box_touches_segments
 from .reward import reward_terms, step_cost
 
 if TYPE_CHECKING:
@@ -132,7 +131,7 @@ class MetaDriveRules:
         line (`on_yellow/white_continuous_line`)."""
         long_m, lat_m, ep.ref_heading_at_long = prep.reference.local_coordinates(x, y, s_prev_m)
         progress, ep.long_m = long_m - ep.long_m, long_m
-        return progress, lat_m, box_touches_segments(ego_box, prep.continuous_lines)
+        return progress, lat_m, prep.continuous_lines.touched_by(ego_box)
 
     def route_completion(self, prep: PreparedScenario, ep: EpisodeState) -> float:
         """Current longitudinal / route length, neither monotone nor clipped (MetaDrive's `route_completion`)."""

@@ -130,15 +130,15 @@ def test_one_outcome_when_arrival_and_out_of_road_coincide(cache, rules, outcome
     env.close()
 
 
-def test_box_touches_segments_geometry():
-    from srpl_sumo.env.lines import box_touches_segments
+def test_footprint_meets_lines_geometry():
+    from srpl_sumo.env.lines import ContinuousLines
 
     box = np.array([[-2.0, -1.0], [2.0, -1.0], [2.0, 1.0], [-2.0, 1.0]])
     crossing = np.array([[0.0, -5.0, 0.0, 5.0]])
     inside = np.array([[-0.5, 0.0, 0.5, 0.0]])
     beside = np.array([[-10.0, 1.2, 10.0, 1.2]])
     corner_miss = np.array([[2.1, 1.5, 3.0, 0.5]])  # passes the corner outside the box
-    assert box_touches_segments(box, crossing) and box_touches_segments(box, inside)
-    assert not box_touches_segments(box, beside) and not box_touches_segments(box, corner_miss)
-    assert box_touches_segments(box, np.vstack([beside, crossing]))
-    assert not box_touches_segments(box, np.zeros((0, 4)))
+    assert ContinuousLines(crossing).touched_by(box) and ContinuousLines(inside).touched_by(box)
+    assert not ContinuousLines(beside).touched_by(box) and not ContinuousLines(corner_miss).touched_by(box)
+    assert ContinuousLines(np.vstack([beside, crossing])).touched_by(box)
+    assert not ContinuousLines(np.zeros((0, 4))).touched_by(box)
