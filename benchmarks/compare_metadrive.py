@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -35,15 +34,15 @@ ACTIONS_HERE = {"straight": [THROTTLE, 0.0], "drift": [THROTTLE, DRIFT_STEER]}
 
 def md_weights(w, reward) -> dict:
     """MetaDrive config entries set to what rules="metadrive" uses (the study's weights)."""
-    return dict(success_reward=w.success_reward, out_of_road_penalty=w.out_of_road_penalty,
-                on_lane_line_penalty=w.on_lane_line_penalty, crash_vehicle_penalty=w.crash_vehicle_penalty,
-                crash_object_penalty=w.crash_object_penalty, crash_human_penalty=w.crash_human_penalty,
-                driving_reward=w.driving_reward, steering_range_penalty=w.steering_range_penalty,
-                heading_penalty=w.heading_penalty, lateral_penalty=w.lateral_penalty,
-                max_lateral_dist=w.max_lateral_dist_m, no_negative_reward=w.no_negative_reward,
-                relax_out_of_road_done=w.relax_out_of_road_done, crash_vehicle_cost=reward.crash_cost,
-                crash_object_cost=reward.crash_cost, crash_human_cost=reward.crash_cost,
-                out_of_road_cost=reward.out_of_road_cost)
+    return {"success_reward": w.success_reward, "out_of_road_penalty": w.out_of_road_penalty,
+            "on_lane_line_penalty": w.on_lane_line_penalty, "crash_vehicle_penalty": w.crash_vehicle_penalty,
+            "crash_object_penalty": w.crash_object_penalty, "crash_human_penalty": w.crash_human_penalty,
+            "driving_reward": w.driving_reward, "steering_range_penalty": w.steering_range_penalty,
+            "heading_penalty": w.heading_penalty, "lateral_penalty": w.lateral_penalty,
+            "max_lateral_dist": w.max_lateral_dist_m, "no_negative_reward": w.no_negative_reward,
+            "relax_out_of_road_done": w.relax_out_of_road_done, "crash_vehicle_cost": reward.crash_cost,
+            "crash_object_cost": reward.crash_cost, "crash_human_cost": reward.crash_cost,
+            "out_of_road_cost": reward.out_of_road_cost}
 
 
 def outcome_of(r: dict) -> str:
@@ -90,7 +89,7 @@ def run_metadrive(peer: str, files: list[Path], policies: list[str], horizons: d
     job.write_text(json.dumps({"episodes": episodes, "reactive": reactive, "actions": ACTIONS_MD,
                                "weights": md_weights(cfg.metadrive, cfg.reward)}))
     proc = subprocess.run([peer, str(Path(__file__).with_name("metadrive_side.py")), str(job)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)  # a failed run still returns its episodes
     rows = {}
     for line in proc.stdout.splitlines():
         if line.startswith("{"):
@@ -138,7 +137,7 @@ def main() -> int:
     if n:
         print(f"\nepisodes {n}: success/out-of-road agree {agree}/{n} = {agree / n:.2f}; "
               f"RC within 0.1 {rc_ok}/{n} = {rc_ok / n:.2f} (traffic {args.traffic})")
-    return 0 if n and not math.isnan(agree) else 1
+    return 0 if n else 1
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@ def main(job_path: str) -> None:
     from metadrive.envs.scenario_env import ScenarioEnv
     from metadrive.policy.replay_policy import ReplayEgoCarPolicy
 
-    job = json.load(open(job_path))
+    with open(job_path) as f:
+        job = json.load(f)
     for item in job["episodes"]:
         cfg = dict(use_render=False, image_observation=False, data_directory=item["folder"], num_scenarios=1,
                    start_scenario_index=0, sequential_seed=True, reactive_traffic=job["reactive"], log_level=50,

@@ -17,14 +17,13 @@ from ..sim.ego import BicycleModel, EgoState
 from ..sim.geometry import box_circles, box_corners, boxes_overlap
 from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
-from ..sim.traffic import (KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame,
-                           SumoEgo)
+from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame, SumoEgo
 from .config import EGO_CONTROLS, DrivingConfig
 from .episode import EpisodeState, StepEvents, StepOutcome
 from .prepare import MIN_ROUTE_M, PreparedScenario, prepare_scenario
 from .rules import make_rules
 
-__all__ = ["DrivingConfig", "EGO_CONTROLS", "MIN_ROUTE_M", "PreparedScenario", "ScenarioDrivingEnv"]
+__all__ = ["EGO_CONTROLS", "MIN_ROUTE_M", "DrivingConfig", "PreparedScenario", "ScenarioDrivingEnv"]
 
 SAMPLINGS = ("random", "sequential")
 
@@ -214,7 +213,9 @@ class ScenarioDrivingEnv(gym.Env):
         self.timings["sensors_s"] += t2 - t1
         self.timings["steps"] += 1
         self._record(events, outcome)
-        info = self._info(events, outcome, frame)
+        info = self._info(events, outcome)
+        if outcome.outcome is not None and events.sim_error is not None:
+            self.session.close()  # the next reset starts a clean SUMO
         return obs, outcome.reward, outcome.terminated, outcome.truncated, info
 
     # ------------------------------------------------------------------ the step's hooks, in order
@@ -267,7 +268,7 @@ class ScenarioDrivingEnv(gym.Env):
         ep.out_of_road = ep.out_of_road or outcome.out_of_road
         ep.length += 1
 
-    def _info(self, ev: StepEvents, outcome: StepOutcome, frame: ObjectFrame) -> dict[str, Any]:
+    def _info(self, ev: StepEvents, outcome: StepOutcome) -> dict[str, Any]:
         hit_kinds = ev.hit_kinds.tolist() if ev.crash else ()  # `in` on a numpy array is slow
         info: dict[str, Any] = {
             "cost": outcome.cost, "crash": ev.crash, "out_of_road": outcome.out_of_road,
@@ -277,13 +278,12 @@ class ScenarioDrivingEnv(gym.Env):
         }
         if ev.sim_error is not None:
             info["simulation_error"] = ev.sim_error
-        if outcome.terminated or outcome.truncated:
-            info["episode"] = {**self.ep.totals(), "route_completion": ev.route_completion,
+        if outcome.outcome is not None:  # the last step: the one outcome decides success and out of road
+            totals = self.ep.totals()
+            totals["out_of_road"] = outcome.outcome == "out_of_road"
+            info["episode"] = {**totals, "route_completion": ev.route_completion,
                                "success": outcome.outcome == "success", "scenario_id": self.prep.scenario.scenario_id,
                                "outcome": outcome.outcome}
-            info["episode"]["out_of_road"] = outcome.outcome == "out_of_road"
-            if ev.sim_error is not None:
-                self.session.close()  # the next reset starts a clean SUMO
         return info
 
     @property

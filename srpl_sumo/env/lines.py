@@ -29,7 +29,8 @@ class ContinuousLines:
 
     def __init__(self, segments: np.ndarray) -> None:
         self.segments = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
-        self._tree = shapely.STRtree(shapely.linestrings(self.segments.reshape(-1, 2, 2))) if len(self.segments) else None
+        lines = shapely.linestrings(self.segments.reshape(-1, 2, 2)) if len(self.segments) else None
+        self._tree = shapely.STRtree(lines) if lines is not None else None
 
     def __len__(self) -> int:
         return len(self.segments)

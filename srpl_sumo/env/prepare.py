@@ -96,7 +96,7 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
         reference=reference_path(log), ego_params=config.ego.sized(ego.mean_length_m(), ego.mean_width_m()),
         ego_log=log, first_step=first,
         side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
-        horizon_steps=int(math.ceil(config.horizon_factor * max(len(log) - 1, 1))),
+        horizon_steps=math.ceil(config.horizon_factor * max(len(log) - 1, 1)),
         route_files=[str(converted.route_file)], ego_route_id=converted.ego_route_id or None,
         continuous_lines=ContinuousLines(continuous_line_segments(scenario)),
     )

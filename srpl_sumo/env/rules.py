@@ -99,7 +99,8 @@ class PaperRules:
         left_road = ep.out_of_road or ev.out_of_road
         reached = ev.route_completion >= cfg.success_route_completion
         success = reached and not left_road
-        terminated = reached or (ev.out_of_road and cfg.terminate_on_out_of_road) or (ev.crash and cfg.terminate_on_crash)
+        terminated = (reached or (ev.out_of_road and cfg.terminate_on_out_of_road)
+                      or (ev.crash and cfg.terminate_on_crash))
         truncated = not terminated and (ep.t >= prep.horizon_steps or ev.sim_error is not None)
         failed = (terminated and not success) or (truncated and ev.sim_error is None)
         terms = reward_terms(cfg.reward, ev.progress_m, ev.heading_error_rad, ev.lateral_m, success, failed)

@@ -24,9 +24,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 def _evaluate(args: argparse.Namespace) -> int:
     import sys
 
-    from .episodes import evaluate_policy
     from ..utils.io import atomic_write, atomic_write_json
     from ..utils.provenance import versions
+    from .episodes import evaluate_policy
 
     policy: object = args.policy
     if args.policy not in ("expert", "random"):

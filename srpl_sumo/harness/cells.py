@@ -90,11 +90,13 @@ def matrix_cells(spec: MatrixSpec) -> list[Cell]:
     for ds in spec.datasets:
         add(Cell(f"eval-expert-on-{ds.key}-n{ds.val_count}-sigma0", "eval",
                  {"agent": "expert", "dataset": ds.key, "count": ds.val_count, "sigma": 0.0,
-                  "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)}, (f"data-{ds.key}",)))
+                  "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)},
+                 (f"data-{ds.key}",)))
     rob = spec.datasets[0]
     if spec.stabilisation_sigmas:
         add(Cell(f"obs-{rob.key}", "obs", {"dataset": rob.key, "count": spec.stabilisation_observations,
-                                           "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)}, (f"data-{rob.key}",)))
+                                           "seed": spec.eval_seed, "traffic": spec.traffic, **_rules(spec)},
+                 (f"data-{rob.key}",)))
     for ds in spec.datasets:
         for algo in spec.algos:
             for srpl in spec.srpl:
@@ -106,7 +108,8 @@ def matrix_cells(spec: MatrixSpec) -> list[Cell]:
                                               "steps_per_epoch": spec.steps_per_epoch,
                                               "num_workers": spec.num_workers,
                                               "hidden_sizes": list(spec.hidden_sizes),
-                                              "overrides": dict(spec.train_overrides), "traffic": spec.traffic, **_rules(spec)},
+                                              "overrides": dict(spec.train_overrides), "traffic": spec.traffic,
+                                              **_rules(spec)},
                              (f"data-{ds.key}",)))
                     targets = [d for d in spec.datasets if d.key == ds.key or spec.cross_dataset]
                     for target in targets:
@@ -324,7 +327,8 @@ def _obs_cell(p: Mapping[str, Any], run_dir: Path, out: Path, context: Mapping[s
     split = read_split(run_dir, p["dataset"])
     count = int(p["count"])
     env = ScenarioDrivingEnv(scenarios=split["val"], traffic=p["traffic"], sampling="sequential",
-                             config=DrivingConfig(ego_control="log_replay", **_rules(p)), cache_root=_cache_root(context))
+                             config=DrivingConfig(ego_control="log_replay", **_rules(p)),
+                             cache_root=_cache_root(context))
     per_scenario: list[np.ndarray] = []
     try:
         for i in range(env.num_scenarios):

@@ -7,11 +7,11 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 from srpl_sumo.env import DrivingConfig, ScenarioDrivingEnv
 from srpl_sumo.env.rules import MetaDriveWeights
 from srpl_sumo.scenario.model import MapData, Polyline
-from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 STEPS = 91
 LINE_Y = -3.5  # between lane 0 and lane 1
@@ -68,7 +68,8 @@ def test_lateral_beyond_max_lateral_dist_is_out_of_road(cache):
     paper.close()
 
 
-@pytest.mark.parametrize("kind, on_line", [("ROAD_LINE_SOLID_SINGLE_WHITE", True), ("ROAD_LINE_BROKEN_SINGLE_WHITE", False)])
+@pytest.mark.parametrize("kind, on_line", [("ROAD_LINE_SOLID_SINGLE_WHITE", True),
+                                           ("ROAD_LINE_BROKEN_SINGLE_WHITE", False)])
 def test_touching_a_solid_line_replaces_the_step_reward(cache, kind, on_line):
     env = _env(cache, line_kind=kind)
     _step_at(env, 55.0, LANE0_Y, speed=8.0)
