@@ -7,11 +7,11 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 from srpl_sumo.env import DrivingConfig, ScenarioDrivingEnv
 from srpl_sumo.env.rules import MetaDriveWeights
 from srpl_sumo.scenario.model import MapData, Polyline
-from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 STEPS = 91
 LINE_Y = -3.5  # between lane 0 and lane 1
@@ -68,7 +68,8 @@ def test_lateral_beyond_max_lateral_dist_is_out_of_road(cache):
     paper.close()
 
 
-@pytest.mark.parametrize("kind, on_line", [("ROAD_LINE_SOLID_SINGLE_WHITE", True), ("ROAD_LINE_BROKEN_SINGLE_WHITE", False)])
+@pytest.mark.parametrize("kind, on_line", [("ROAD_LINE_SOLID_SINGLE_WHITE", True),
+                                           ("ROAD_LINE_BROKEN_SINGLE_WHITE", False)])
 def test_touching_a_solid_line_replaces_the_step_reward(cache, kind, on_line):
     env = _env(cache, line_kind=kind)
     _step_at(env, 55.0, LANE0_Y, speed=8.0)
@@ -130,15 +131,15 @@ def test_one_outcome_when_arrival_and_out_of_road_coincide(cache, rules, outcome
     env.close()
 
 
-def test_box_touches_segments_geometry():
-    from srpl_sumo.env.lines import box_touches_segments
+def test_footprint_meets_lines_geometry():
+    from srpl_sumo.env.lines import ContinuousLines
 
     box = np.array([[-2.0, -1.0], [2.0, -1.0], [2.0, 1.0], [-2.0, 1.0]])
     crossing = np.array([[0.0, -5.0, 0.0, 5.0]])
     inside = np.array([[-0.5, 0.0, 0.5, 0.0]])
     beside = np.array([[-10.0, 1.2, 10.0, 1.2]])
     corner_miss = np.array([[2.1, 1.5, 3.0, 0.5]])  # passes the corner outside the box
-    assert box_touches_segments(box, crossing) and box_touches_segments(box, inside)
-    assert not box_touches_segments(box, beside) and not box_touches_segments(box, corner_miss)
-    assert box_touches_segments(box, np.vstack([beside, crossing]))
-    assert not box_touches_segments(box, np.zeros((0, 4)))
+    assert ContinuousLines(crossing).touched_by(box) and ContinuousLines(inside).touched_by(box)
+    assert not ContinuousLines(beside).touched_by(box) and not ContinuousLines(corner_miss).touched_by(box)
+    assert ContinuousLines(np.vstack([beside, crossing])).touched_by(box)
+    assert not ContinuousLines(np.zeros((0, 4))).touched_by(box)
