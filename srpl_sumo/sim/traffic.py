@@ -38,6 +38,8 @@ lights off: the log already holds when each vehicle crossed, SUMO's own yielding
 POSITION_GAIN_PER_S = 1.0
 """Reactive guidance: commanded speed = logged speed + gain x (logged - SUMO position along the heading)."""
 MAX_CORRECTION_MPS = 5.0
+SPEED_CAP_REFERENCE_MPS = 10.0
+"""Lane speed the speed factor is sized against (below the network's speed floor, so the cap is never hit)."""
 EGO_LOOKAHEAD_M = 25.0
 """Reactive vehicles see the ego when any part of its footprint lies ahead within this distance..."""
 EGO_LATERAL_MARGIN_M = 0.3
@@ -89,6 +91,10 @@ class LoggedObjects:
         self.mean_width_m = np.array([t.mean_width_m() or 1.9 for t in tracks])
         self.corners = box_corners(x.ravel(), y.ravel(), h.ravel(), length.ravel(), width.ravel()).reshape(k, steps, 4, 2)
         self.guide_speed = _forward_fill(self.speed, self.valid)
+        top = np.where(self.valid, self.speed, 0.0).max(axis=1) if k else np.zeros(0)
+        self.speed_factor = np.maximum(1.0, (top + MAX_CORRECTION_MPS) / SPEED_CAP_REFERENCE_MPS)
+        """SUMO caps a vehicle at lane speed x speedFactor: lifted so that a logged driver faster than the
+        map's (often default) limit keeps its logged speed; the commanded speed still rules."""
         self.front_x = x + 0.5 * length * np.cos(h)  # logged front bumper (SUMO's reference point)
         self.front_y = y + 0.5 * length * np.sin(h)
         self.all_rows = np.arange(k)
@@ -300,6 +306,7 @@ class BackgroundTraffic:
         if self._pending:  # subscribe only once inserted: a vehicle refused at insertion breaks subscriptions
             for vid in self.sumo.simulation.getDepartedIDList():
                 if self._pending.pop(vid, None) is not None:
+                    self.sumo.vehicle.setSpeedFactor(vid, float(self.objects.speed_factor[self._row_of[vid]]))
                     self.sumo.vehicle.subscribe(vid, [_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED])
                     self._subscribed.add(vid)
             for vid in list(self._pending):  # not inserted at its step (blocked): replay it instead
