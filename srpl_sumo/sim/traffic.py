@@ -4,7 +4,9 @@
 `reactive`: routed moving vehicles drive their matched routes in SUMO from their depart step, with
 the IDM of vType `bg`; each step they are asked for their logged speed with `setSpeed`, which under
 SUMO's default speed mode is capped by the car-following safe speed, so they still brake for what is
-ahead of them, the ego included. Parked, unrouted and non-vehicle objects are replayed.
+ahead of them, the ego included; as SUMO sees the ego on one lane only, the command is also capped for
+vehicles that have any part of the ego's footprint ahead in their path (`_brake_for_ego`), and each
+vehicle's speed factor is lifted so that the map's speed limit does not hold a faster logged driver back. Parked, unrouted and non-vehicle objects are replayed.
 Objects appear and disappear with their log validity; reactive vehicles leave at their arrival step.
 """
 
@@ -41,13 +43,15 @@ MAX_CORRECTION_MPS = 5.0
 SPEED_CAP_REFERENCE_MPS = 10.0
 """Lane speed the speed factor is sized against (below the network's speed floor, so the cap is never hit)."""
 EGO_LOOKAHEAD_M = 25.0
-"""Reactive vehicles see the ego when any part of its footprint lies ahead within this distance..."""
+"""Reactive vehicles see the ego when any part of its footprint lies ahead within this distance (or
+their stopping distance, when longer)..."""
 EGO_LATERAL_MARGIN_M = 0.3
 """...and within their own half width plus this of their heading line (the lanes they sweep), so a
 vehicle behind an ego straddling two lanes, or one merging towards it, brakes for it too."""
 EGO_BRAKE_MPS2 = 4.0
 EGO_MIN_GAP_M = 2.0
-"""Their speed is capped at sqrt(2 * EGO_BRAKE_MPS2 * (gap - EGO_MIN_GAP_M)): stopping short of the ego."""
+"""Their speed is capped so that, one step on, braking at EGO_BRAKE_MPS2 stops them EGO_MIN_GAP_M short of
+the ego (a kinematic limit: SUMO's car following does the same, but only on the ego's matched lane)."""
 
 
 @dataclass(frozen=True)
@@ -175,6 +179,7 @@ class BackgroundTraffic:
         self._last_rows = np.zeros(0, dtype=np.int64)
         self._last_front = np.zeros((0, 2))
         self._last_heading = np.zeros(0)
+        self._last_speed = np.zeros(0)
         self._by_depart: dict[int, list[ReactivePlan]] = {}
         self._by_arrival: dict[int, list[ReactivePlan]] = {}
         for p in self.plans:
@@ -185,12 +190,14 @@ class BackgroundTraffic:
         self._lane_speed: dict[str, float] = {}
         self.sumo = None
         self._ego: SumoEgo | None = None
+        self._dt = 0.1
 
     def start(self, session: SumoSession, ego: "SumoEgo | None" = None) -> None:
         """Insert the vehicles that depart at step 0 (call right after the scenario is loaded).
         `ego`: the ego's stand-in, whose footprint reactive vehicles brake for on every lane."""
         self.sumo = session.sumo
         self._ego = ego
+        self._dt = float(session.options.step_length_s)
         self._active.clear()
         self._subscribed.clear()
         self._pending.clear()
@@ -242,11 +249,13 @@ class BackgroundTraffic:
         lon = rel[..., 0] * c[:, None] + rel[..., 1] * sn[:, None]
         lat = -rel[..., 0] * sn[:, None] + rel[..., 1] * c[:, None]
         half = 0.5 * self.objects.mean_width_m[r] + EGO_LATERAL_MARGIN_M
-        gap = lon.min(axis=1)
-        ahead = ((lon.max(axis=1) > 0) & (gap < EGO_LOOKAHEAD_M) & (lat.min(axis=1) <= half)
-                 & (lat.max(axis=1) >= -half))
-        if ahead.any():
-            safe = np.sqrt(2.0 * EGO_BRAKE_MPS2 * np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0))
+        v, dt = self._last_speed, self._dt
+        gap = lon.min(axis=1) - v * dt  # the positions are one SUMO step old
+        reach = np.maximum(EGO_LOOKAHEAD_M, v * v / (2.0 * EGO_BRAKE_MPS2) + EGO_MIN_GAP_M + 2.0 * v * dt)
+        ahead = ((lon.max(axis=1) > 0) & (gap < reach) & (lat.min(axis=1) <= half) & (lat.max(axis=1) >= -half))
+        if ahead.any():  # the speed that still stops EGO_MIN_GAP_M short after one more step
+            b, g = EGO_BRAKE_MPS2, np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0)
+            safe = -b * dt + np.sqrt((b * dt) ** 2 + 2.0 * b * g)
             guide[r[ahead]] = np.minimum(guide[r[ahead]], safe)
 
     def _insert(self, p: ReactivePlan, step: int) -> None:
@@ -330,6 +339,7 @@ class BackgroundTraffic:
         values = np.array(values_list)
         heading = np.radians(90.0 - values[:, 2])
         self._last_rows, self._last_front, self._last_heading = rows, values[:, :2], heading
+        self._last_speed = values[:, 3]
         length = self.objects.mean_length_m[rows]
         cx = values[:, 0] - 0.5 * length * np.cos(heading)
         cy = values[:, 1] - 0.5 * length * np.sin(heading)
