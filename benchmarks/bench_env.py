@@ -103,7 +103,10 @@ def main() -> int:
                 cfg = DrivingConfig(ego_control="log_replay" if policy == "expert" else "policy")
                 env = ScenarioDrivingEnv(traffic=traffic, cache_root=args.cache_root, config=cfg, **kw)
                 for i in range(env.num_scenarios):
-                    env.prepare(i)  # conversion (cache) outside the timing
+                    try:
+                        env.prepare(i)  # conversion (cache) outside the timing
+                    except ValueError:
+                        pass  # screened out (no driving task): the env's resets skip it too
                 reps = [_run(env, policy, args.steps, seed) for seed in range(args.repeats)]
                 row = {k: float(np.median([r[k] for r in reps])) for k in reps[0]}
                 row["bare_step_ms"] = _bare_step_ms(env, 80) if traffic == "reactive" else 0.0
