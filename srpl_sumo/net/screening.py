@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..scenario.errors import ScenarioError
 from ..scenario.model import Scenario

@@ -192,7 +192,7 @@ class BackgroundTraffic:
         self._ego: SumoEgo | None = None
         self._dt = 0.1
 
-    def start(self, session: SumoSession, ego: "SumoEgo | None" = None) -> None:
+    def start(self, session: SumoSession, ego: SumoEgo | None = None) -> None:
         """Insert the vehicles that depart at step 0 (call right after the scenario is loaded).
         `ego`: the ego's stand-in, whose footprint reactive vehicles brake for on every lane."""
         self.sumo = session.sumo

@@ -41,7 +41,7 @@ def test_ego_rule_prefers_a_partly_valid_mover_over_a_fully_valid_parked_car():
 @pytest.fixture(scope="module")
 def parked_file(shared_scenarios, tmp_path_factory):
     """A real WOMD scene with a parked vehicle as its ego."""
-    f = [p for p in find_scenario_files([shared_scenarios]) if "womd_scenarionet" in str(p)][0]
+    f = next(p for p in find_scenario_files([shared_scenarios]) if "womd_scenarionet" in str(p))
     s = load(f)
     parked = next(t.id for t in s.tracks if t.object_type is ObjectType.VEHICLE and t.valid.all()
                   and t.path_length_m() < 1.0)
@@ -55,13 +55,13 @@ def test_parked_ego_is_refused_in_one_line_by_validate_and_reported_by_stats(par
     reason = screen_reason(load(path))
     assert reason is not None and "parked ego" in reason and "\n" not in reason
     assert screen_reason(load(moving)) is None
-    r = subprocess.run([sys.executable, "-m", "srpl_sumo.cli", "validate", str(path)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "srpl_sumo.cli", "validate", str(path)], capture_output=True, text=True, check=False)
     assert r.returncode == 1
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and "parked ego" in lines[0]
     assert "Traceback" not in r.stderr
     r = subprocess.run([sys.executable, "-m", "srpl_sumo.cli", "stats", str(path), str(moving)],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, check=False)
     assert "parked ego" in r.stderr and "screened_out" in r.stdout
     frame = stats_frame([load(path), load(moving)])
     assert (frame.screened_out != "").tolist() == [True, False]

@@ -1,0 +1,51 @@
+"""Fidelity check beyond the named egos: the Expert (log replay) with other logged vehicles as the ego.
+
+    python benchmarks/expert_other_egos.py [--per-scene 4] [--traffic reactive] [--cache-root sumo_nets]
+
+Each real scene also holds drives of other vehicles (`Scenario.ego_candidates`, moving and fully
+valid); their logged drives must succeed without cost as the SDC's do. Per scene the `--per-scene`
+longest drives over 10 m are replayed. Prints SR / OOR / mean cost per dataset and every episode with
+cost or failure (the ones to look at with `srpl-sumo view` and the env's info).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "scenarios"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--per-scene", type=int, default=4)
+    ap.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
+    ap.add_argument("paths", nargs="*", default=[str(SHARED)])
+    args = ap.parse_args()
+    from srpl_sumo.evaluation.episodes import evaluate_policy
+    from srpl_sumo.scenario import find_scenario_files, load
+
+    scenes = []
+    for f in find_scenario_files(args.paths):
+        s = load(f)
+        others = sorted((t for t in s.ego_candidates() if t != s.ego_id), key=lambda t: -s.track(t).path_length_m())
+        scenes += [s.with_ego(t) for t in others if s.track(t).path_length_m() > 10.0][:args.per_scene]
+    t0 = time.time()
+    df = evaluate_policy("expert", scenes, traffic=args.traffic, cache_root=args.cache_root, progress=True)
+    df["dataset"] = [scenes[i].dataset for i in df.scenario_index]
+    print(f"{len(df)} episodes ({args.traffic} traffic) in {time.time() - t0:.0f} s")
+    table = df.groupby("dataset")[["success", "out_of_road", "cost"]].mean()
+    table.loc["all"] = df[["success", "out_of_road", "cost"]].mean()
+    print(table.round(3).to_string())
+    bad = df[(~df.success.astype(bool)) | (df.cost > 0) | (df.simulation_error.astype(str) != "")]
+    cols = ["dataset", "scenario_id", "success", "out_of_road", "cost", "crash_steps", "route_completion", "length"]
+    print(bad[cols].to_string() if len(bad) else "no episode with cost or failure")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
