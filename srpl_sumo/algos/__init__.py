@@ -1,14 +1,29 @@
 """Safe-RL learners on one on-policy core: CPO, PPOLag, TRPOPID, OnCRPO, P3O (+ PPO, TRPO references),
-the training runner with the SRPL switch, and policy export for evaluation."""
+the training runner with the SRPL switch, and policy export for evaluation.
 
-from . import toy_env  # noqa: F401  (registers srpl_sumo/ToyHazard-v0)
-from .config import (ALGO_CONFIGS, DRIVING_COST_LIMIT, DRIVING_PRESET, CPOConfig, CRPOConfig, P3OConfig, PPOConfig,
-                     PPOLagConfig, TrainConfig, TRPOConfig, TRPOPIDConfig)
-from .core.trainer import train
-from .policy import Policy, load_policy
-from .registry import ALGORITHMS, CONSTRAINED
-from .toy_env import TOY_ENV_ID, ToyHazardEnv
+The configs, the algorithm registry and the toy env import without torch; the runner and the policy are
+imported on first use (PEP 562), so that stages reading only the registry (report, harness) stay light.
+"""
 
-__all__ = ["ALGORITHMS", "ALGO_CONFIGS", "CONSTRAINED", "DRIVING_COST_LIMIT", "DRIVING_PRESET", "TOY_ENV_ID",
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from .config import (DRIVING_COST_LIMIT, DRIVING_PRESET, CPOConfig, CRPOConfig, P3OConfig, PPOConfig, PPOLagConfig,
+                     TrainConfig, TRPOConfig, TRPOPIDConfig)
+from .registry import ALGORITHMS, CONSTRAINED, Algorithm, agent_label
+from .toy_env import TOY_ENV_ID, ToyHazardEnv  # registers srpl_sumo/ToyHazard-v0
+
+_LAZY = {"train": ".core.trainer", "Policy": ".policy", "load_policy": ".policy"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["ALGORITHMS", "CONSTRAINED", "DRIVING_COST_LIMIT", "DRIVING_PRESET", "TOY_ENV_ID", "Algorithm",
            "CPOConfig", "CRPOConfig", "P3OConfig", "PPOConfig", "PPOLagConfig", "Policy", "TRPOConfig",
-           "TRPOPIDConfig", "ToyHazardEnv", "TrainConfig", "load_policy", "train"]
+           "TRPOPIDConfig", "ToyHazardEnv", "TrainConfig", "agent_label", "load_policy", "train"]

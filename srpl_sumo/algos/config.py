@@ -1,7 +1,9 @@
 """Training and per-algorithm settings: frozen dataclasses, validated on construction, one docstring per field.
 
-Defaults follow OmniSafe's on-policy defaults (see ../shared/docs/ALGORITHMS.md) except where the study fixes
-a value (hidden sizes [512, 256, 128]). `DRIVING_PRESET` documents the cost limit used for driving.
+Every default is the value of OmniSafe 0.5.0's `configs/on-policy/<Algo>.yaml` (the study trained with
+that wheel), with the study's own settings on top: hidden sizes [512, 256, 128] and 3.84 M steps.
+`DRIVING_PRESET` documents the cost limit used for driving. Which algorithm uses which config class is
+recorded once, in `registry.ALGORITHMS`.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ class PPOConfig:
     clip_ratio: float = 0.2
     """epsilon of the clipped ratio."""
     entropy_coef: float = 0.0
-    """Weight of the entropy bonus (OmniSafe: 0)."""
+    """Weight of the entropy bonus; the entropy is averaged over batch and action dims, as OmniSafe does."""
     update_iters: int = 40
     """Passes over the epoch's data per update."""
     minibatch_size: int = 64
@@ -34,14 +36,19 @@ class PPOConfig:
     target_kl: float = 0.02
     """Stop the passes early once KL(old || new) (summed over action dims) exceeds this."""
     actor_lr: float = 3e-4
-    """Adam learning rate of the actor."""
+    """Initial Adam learning rate of the actor."""
+    linear_lr_decay: bool = True
+    """Decay the actor's rate linearly to 0 over the run's epochs (OmniSafe's `linear_lr_decay`: a LinearLR
+    scheduler stepped once per epoch); False keeps it constant."""
     critic_lr: float = 3e-4
-    """Adam learning rate of both critics."""
+    """Adam learning rate of both critics (constant)."""
 
     def __post_init__(self) -> None:
         _pos_int(self, "update_iters", "minibatch_size")
         _pos_float(self, "clip_ratio", "target_kl", "actor_lr", "critic_lr")
         _pos_float(self, "entropy_coef", allow_zero=True)
+        _check(isinstance(self.linear_lr_decay, bool), type(self).__name__, "linear_lr_decay", "must be a bool",
+               self.linear_lr_decay)
 
 
 @dataclass(frozen=True)
@@ -63,6 +70,8 @@ class PPOLagConfig(PPOConfig):
 class P3OConfig(PPOConfig):
     """P3O: exact penalty kappa * ReLU(mean(rho A_c) + Jc - d) added to the clipped reward loss."""
 
+    update_iters: int = 10
+    """Passes over the epoch's data per update (P3O.yaml: 10, not PPO's 40)."""
     kappa: float = 20.0
     """Penalty weight."""
 
@@ -85,20 +94,22 @@ class TRPOConfig:
     """Backtracking tries (step fraction decay^k)."""
     line_search_decay: float = 0.8
     """Backtracking factor."""
-    fvp_subsample: int = 4
-    """Use every this-many-th sample for the Fisher-vector product (OmniSafe: obs[::4])."""
+    fvp_sample_freq: int = 1
+    """The Fisher-vector product uses observations [::fvp_sample_freq] (OmniSafe 0.5.0: 1, every one)."""
     update_iters: int = 10
     """Critic passes over the epoch's data."""
     minibatch_size: int = 128
     """Critic minibatch size (clamped to the epoch size)."""
-    actor_lr: float = 3e-4
-    """Unused by the natural-gradient step; kept so every config carries an actor optimiser setting."""
+    actor_lr: float | None = None
+    """None: the actor has no optimiser, its step is the natural-gradient step (OmniSafe's `lr: ~`)."""
     critic_lr: float = 1e-3
     """Adam learning rate of both critics."""
 
     def __post_init__(self) -> None:
-        _pos_int(self, "cg_iters", "line_search_steps", "fvp_subsample", "update_iters", "minibatch_size")
-        _pos_float(self, "target_kl", "actor_lr", "critic_lr")
+        _pos_int(self, "cg_iters", "line_search_steps", "fvp_sample_freq", "update_iters", "minibatch_size")
+        _pos_float(self, "target_kl", "critic_lr")
+        _check(self.actor_lr is None, type(self).__name__, "actor_lr",
+               "must be None (the natural-gradient step has no learning rate)", self.actor_lr)
         _pos_float(self, "cg_damping", allow_zero=True)
         _check(0.0 < self.line_search_decay < 1.0, type(self).__name__, "line_search_decay", "must be in (0, 1)",
                self.line_search_decay)
@@ -110,6 +121,14 @@ class CPOConfig(TRPOConfig):
 
     line_search_steps: int = 20
     """Backtracking tries (OmniSafe's CPO uses 20)."""
+    direction: str = "omnisafe"
+    """How the step solves CPO's subproblem: "omnisafe" reproduces OmniSafe 0.5.0 (r = g.p from the ascent
+    gradient, the study's CPO); "exact" uses the sign that Achiam et al.'s dual derivation gives (see cpo.py)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check(self.direction in ("omnisafe", "exact"), type(self).__name__, "direction",
+               "must be 'omnisafe' or 'exact'", self.direction)
 
 
 @dataclass(frozen=True)
@@ -150,10 +169,6 @@ class CRPOConfig(TRPOConfig):
         _pos_float(self, "distance", allow_zero=True)
 
 
-ALGO_CONFIGS: dict[str, type] = {
-    "ppo": PPOConfig, "ppo_lag": PPOLagConfig, "p3o": P3OConfig,
-    "trpo": TRPOConfig, "cpo": CPOConfig, "trpo_pid": TRPOPIDConfig, "crpo": CRPOConfig,
-}
 
 
 @dataclass(frozen=True)
@@ -161,7 +176,7 @@ class TrainConfig:
     """One training run: environment, budget, shared on-policy settings, algorithm settings, SRPL switch."""
 
     algo: str = "ppo_lag"
-    """One of ALGORITHMS: ppo, trpo (unconstrained references), ppo_lag, cpo, trpo_pid, crpo, p3o."""
+    """A name of `registry.ALGORITHMS`: ppo, trpo (unconstrained references), ppo_lag, cpo, trpo_pid, crpo, p3o."""
     env_id: str = DRIVING_ENV_ID
     """Gymnasium id, made with gymnasium.make(env_id, **env_kwargs)."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
@@ -182,25 +197,25 @@ class TrainConfig:
     """Torch device of the networks ("cpu" or "cuda"); environments always run on CPU."""
     torch_threads: int = 1
     """Intra-op threads of torch in the trainer process (0: torch's default). One by default, as the harness
-    runs one training cell per core; `srpl-sumo train` takes two where there are two cores. On the 2-core
-    machine two threads took end-to-end steps/s from 707 to 758 (PPOLag) and 495 to 567 (CPO) with two
-    workers, and 357 to 384 and 404 to 483 with one (benchmarks/bench_train.py)."""
+    runs one training cell per core; `srpl-sumo train` takes two where there are two cores (measured in
+    DESIGN.md, benchmarks/bench_train.py)."""
     hidden_sizes: tuple[int, ...] = (512, 256, 128)
     """Hidden widths of actor and both critics (study: [512, 256, 128])."""
     activation: str = "tanh"
     """Hidden activation: tanh, relu or elu."""
     gamma: float = 0.99
     """Discount of reward and cost."""
-    lam: float = 0.95
-    """GAE lambda for the reward."""
-    lam_c: float = 0.95
-    """GAE lambda for the cost."""
+    gae_lambda: float = 0.95
+    """GAE lambda of the reward advantage (OmniSafe's `lam`)."""
+    gae_lambda_c: float = 0.95
+    """GAE lambda of the cost advantage (OmniSafe's `lam_c`)."""
     cost_limit: float = 1.0
     """Constraint d on the expected episode cost; see DRIVING_PRESET for the driving choice."""
     jc_window: int = 50
-    """Jc = mean cost of the last this-many completed episodes (0 before the first one ends)."""
+    """Jc = mean cost of the last this-many completed episodes, across epochs (OmniSafe: the 50-episode
+    window of Metrics/EpCost); 0 before the first one ends (OmniSafe's mean of no episodes is NaN)."""
     obs_normalize: bool = True
-    """Running mean/std normalisation of observations, clipped to +-5."""
+    """Running mean/std normalisation of observations as OmniSafe's: sample std floored at 1e-2, clip +-5."""
     critic_norm_coef: float = 0.001
     """L2 weight penalty on the critics."""
     max_grad_norm: float = 40.0
@@ -212,11 +227,13 @@ class TrainConfig:
     s2c: Any = None
     """srpl_sumo.srpl.S2CConfig when srpl is on (None: its defaults)."""
     algo_config: Any = None
-    """The algorithm's own settings (ALGO_CONFIGS[algo]); None: its defaults."""
+    """The algorithm's own settings (an instance of `ALGORITHMS[algo].config`); None: its defaults."""
 
     def __post_init__(self) -> None:
+        from .registry import ALGORITHMS
+
         name = type(self).__name__
-        _check(self.algo in ALGO_CONFIGS, name, "algo", f"must be one of {sorted(ALGO_CONFIGS)}", self.algo)
+        _check(self.algo in ALGORITHMS, name, "algo", f"must be one of {sorted(ALGORITHMS)}", self.algo)
         _check(isinstance(self.torch_threads, int) and self.torch_threads >= 0, name, "torch_threads",
                "must be an int >= 0", self.torch_threads)
         _pos_int(self, "total_steps", "steps_per_epoch", "num_workers", "jc_window", "checkpoint_every")
@@ -236,12 +253,12 @@ class TrainConfig:
         from .core.networks import ACTIVATIONS
         _check(self.activation in ACTIVATIONS, name, "activation", f"must be one of {sorted(ACTIVATIONS)}",
                self.activation)
-        _unit(self, "gamma", "lam", "lam_c")
+        _unit(self, "gamma", "gae_lambda", "gae_lambda_c")
         _pos_float(self, "cost_limit", "critic_norm_coef", allow_zero=True)
         _pos_float(self, "max_grad_norm")
         _check(isinstance(self.env_kwargs, Mapping), name, "env_kwargs", "must be a mapping", self.env_kwargs)
         object.__setattr__(self, "env_kwargs", dict(self.env_kwargs))
-        expected = ALGO_CONFIGS[self.algo]
+        expected = ALGORITHMS[self.algo].config
         if self.algo_config is None:
             object.__setattr__(self, "algo_config", expected())
         elif isinstance(self.algo_config, Mapping):
@@ -260,9 +277,9 @@ class TrainConfig:
     @property
     def label(self) -> str:
         """Agent name as the study's tables write it, e.g. "S-PPOLag"."""
-        base = {"ppo": "PPO", "trpo": "TRPO", "ppo_lag": "PPOLag", "cpo": "CPO", "trpo_pid": "TRPOPID",
-                "crpo": "OnCRPO", "p3o": "P3O"}[self.algo]
-        return f"S-{base}" if self.srpl else base
+        from .registry import agent_label
+
+        return agent_label(self.algo, self.srpl)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able form (what config.json and the checkpoint store)."""
@@ -276,12 +293,18 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
         d = dict(d)
+        for old, new in _RENAMED.items():  # config.json of runs made before the rename
+            if old in d:
+                d.setdefault(new, d.pop(old))
         for key in ("hidden_sizes",):
             if key in d:
                 d[key] = tuple(d[key])
         if isinstance(d.get("s2c"), Mapping) and "hidden" in d["s2c"]:
             d["s2c"] = {**d["s2c"], "hidden": tuple(d["s2c"]["hidden"])}
         return cls(**d)
+
+
+_RENAMED = {"lam": "gae_lambda", "lam_c": "gae_lambda_c"}
 
 
 def _plain(x: Any) -> Any:

@@ -12,10 +12,11 @@ class CRPO(TRPO):
     uses_cost = True
 
     def before_update(self, jc: float) -> dict[str, float]:
-        return {"charts/crpo_cost_step": float(not self.reward_step())}
+        return {"charts/crpo_cost_step": float(not self.reward_step(jc))}
 
-    def reward_step(self) -> bool:
-        return self.jc <= self.cost_limit + self.cfg.distance
+    def reward_step(self, jc: float) -> bool:
+        """True while the constraint holds within `distance`: the epoch's step ascends the reward."""
+        return jc <= self.cost_limit + self.config.distance
 
-    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor) -> torch.Tensor:
-        return adv_r if self.reward_step() else -adv_c
+    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor, jc: float) -> torch.Tensor:
+        return adv_r if self.reward_step(jc) else -adv_c

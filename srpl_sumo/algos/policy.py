@@ -33,9 +33,9 @@ class Policy:
 
     @property
     def label(self) -> str:
-        from .config import TrainConfig
+        from .registry import agent_label
 
-        return TrainConfig.from_dict(self.config).label if self.config else "policy"
+        return agent_label(self.config["algo"], bool(self.config.get("srpl"))) if self.config else "policy"
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 Per epoch: `update_iters` passes over shuffled minibatches, each minibatch a reward-critic step, a cost-critic
 step and an actor step on the clipped surrogate; after each pass, stop early once KL(old || new) > target_kl.
+The actor's rate decays linearly to 0 over the run (`linear_lr_decay`, set by the trainer once per epoch).
 """
 
 from __future__ import annotations
@@ -21,28 +22,28 @@ class PPO(Learner):
     name = "ppo"
     uses_cost = False
 
-    def actor_loss(self, batch: RolloutBatch, idx: torch.Tensor, adv: torch.Tensor) -> torch.Tensor:
+    def actor_loss(self, batch: RolloutBatch, idx: torch.Tensor, adv: torch.Tensor, jc: float) -> torch.Tensor:
+        """Clipped surrogate minus the entropy bonus (entropy averaged over batch and action dims, as OmniSafe)."""
         dist = self.actor(batch.obs[idx])
         logp = self.actor.log_prob(dist, batch.act[idx])
-        loss = clipped_surrogate_loss(logp, batch.logp[idx], adv[idx], self.cfg.clip_ratio)
-        return loss - self.cfg.entropy_coef * dist.entropy().sum(-1).mean()
+        loss = clipped_surrogate_loss(logp, batch.logp[idx], adv[idx], self.config.clip_ratio)
+        return loss - self.config.entropy_coef * dist.entropy().mean()
 
     def update(self, batch: RolloutBatch, jc: float) -> dict[str, float]:
-        self.jc = float(jc)
-        info = self.before_update(self.jc)
-        adv = self.surrogate_advantage(batch.adv_r, batch.adv_c).detach()
+        info = self.before_update(jc)
+        adv = self.surrogate_advantage(batch.adv_r, batch.adv_c, jc).detach()
         with torch.no_grad():
             old = self.actor(batch.obs)
             old = Normal(old.loc.clone(), old.scale.clone())
         n = batch.obs.shape[0]
-        mb = min(self.cfg.minibatch_size, n)
+        mb = min(self.config.minibatch_size, n)
         actor_losses, critic_r, critic_c = [], [], []
         kl, passes = 0.0, 0
-        for _ in range(self.cfg.update_iters):
+        for _ in range(self.config.update_iters):
             for idx in minibatches(n, mb, device=self.device):
                 lr_, lc_ = self.critic_step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
                 self.actor_optimizer.zero_grad()
-                loss = self.actor_loss(batch, idx, adv)
+                loss = self.actor_loss(batch, idx, adv, jc)
                 loss.backward()
                 nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
                 self.actor_optimizer.step()
@@ -52,7 +53,7 @@ class PPO(Learner):
             passes += 1
             with torch.no_grad():
                 kl = ppo_kl(old, self.actor(batch.obs))
-            if kl > self.cfg.target_kl:
+            if kl > self.config.target_kl:
                 break
         info.update({"losses/actor": _mean(actor_losses), "losses/critic_r": _mean(critic_r),
                      "losses/critic_c": _mean(critic_c), "charts/kl": kl, "charts/update_passes": float(passes)})

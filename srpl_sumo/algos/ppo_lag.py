@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import torch
 
-from .core.multipliers import Lagrange
+from .core.multipliers import Lagrange, lagrangian_advantage
 from .ppo import PPO
 
 
@@ -17,14 +17,13 @@ class PPOLag(PPO):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self.lagrange = Lagrange(self.cost_limit, self.cfg.lambda_init, self.cfg.lambda_lr)
+        self.lagrange = Lagrange(self.cost_limit, self.config.lambda_init, self.config.lambda_lr)
 
     def before_update(self, jc: float) -> dict[str, float]:
         return {"charts/lambda": self.lagrange.update(jc)}
 
-    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor) -> torch.Tensor:
-        lam = self.lagrange.value
-        return (adv_r - lam * adv_c) / (1.0 + lam)
+    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor, jc: float) -> torch.Tensor:
+        return lagrangian_advantage(adv_r, adv_c, self.lagrange.value)
 
     def multiplier_state(self) -> dict:
         return {"lagrange": self.lagrange.state_dict()}

@@ -1,21 +1,61 @@
-"""Algorithm name -> learner class (configs are in `config.ALGO_CONFIGS`)."""
+"""One record per algorithm: its name, learner class, config class and the label the study's tables use.
+
+Every list of algorithms in the project derives from `ALGORITHMS` (the CLI's choices, `TrainConfig`'s
+validation, the harness's matrix, the report's column labels). Importing this module is light: the
+learner classes (torch) are imported when `Algorithm.learner` is first read.
+"""
 
 from __future__ import annotations
 
-from .core.learner import Learner
-from .cpo import CPO
-from .crpo import CRPO
-from .p3o import P3O
-from .ppo import PPO
-from .ppo_lag import PPOLag
-from .trpo import TRPO
-from .trpo_pid import TRPOPID
+import importlib
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-ALGORITHMS: dict[str, type[Learner]] = {
-    "ppo": PPO, "trpo": TRPO,
-    "ppo_lag": PPOLag, "cpo": CPO, "trpo_pid": TRPOPID, "crpo": CRPO, "p3o": P3O,
-}
-"""The study's five constrained learners plus the unconstrained PPO and TRPO references."""
+from .config import CPOConfig, CRPOConfig, P3OConfig, PPOConfig, PPOLagConfig, TRPOConfig, TRPOPIDConfig
 
-CONSTRAINED = ("cpo", "ppo_lag", "trpo_pid", "crpo", "p3o")
+if TYPE_CHECKING:
+    from .core.learner import Learner
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """What the project needs to know about one algorithm."""
+
+    name: str
+    """Key in configs, CLI and run directories (e.g. "ppo_lag")."""
+    label: str
+    """The study's spelling in tables and plots (e.g. "PPOLag"); OmniSafe's algorithm name."""
+    config: type
+    """Its settings dataclass (`TrainConfig.algo_config`)."""
+    learner_path: str
+    """"module:Class" of its learner, relative to `srpl_sumo.algos`."""
+    constrained: bool
+    """One of the study's five safe-RL learners (False: an unconstrained reference)."""
+
+    @property
+    def learner(self) -> type[Learner]:
+        module, cls = self.learner_path.split(":")
+        return getattr(importlib.import_module(f"srpl_sumo.algos.{module}"), cls)
+
+
+_RECORDS = (
+    Algorithm("cpo", "CPO", CPOConfig, "cpo:CPO", True),
+    Algorithm("ppo_lag", "PPOLag", PPOLagConfig, "ppo_lag:PPOLag", True),
+    Algorithm("trpo_pid", "TRPOPID", TRPOPIDConfig, "trpo_pid:TRPOPID", True),
+    Algorithm("crpo", "OnCRPO", CRPOConfig, "crpo:CRPO", True),
+    Algorithm("p3o", "P3O", P3OConfig, "p3o:P3O", True),
+    Algorithm("ppo", "PPO", PPOConfig, "ppo:PPO", False),
+    Algorithm("trpo", "TRPO", TRPOConfig, "trpo:TRPO", False),
+)
+
+ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in _RECORDS}
+"""The study's five constrained learners in its table order, then the unconstrained PPO and TRPO references."""
+
+CONSTRAINED: tuple[str, ...] = tuple(a.name for a in _RECORDS if a.constrained)
 """The five algorithms of the study, in its table order."""
+
+
+def agent_label(algo: str, srpl: bool) -> str:
+    """'PPOLag' or 'S-PPOLag' (unknown names pass through unchanged)."""
+    base = ALGORITHMS[algo].label if algo in ALGORITHMS else algo
+    return f"S-{base}" if srpl else base

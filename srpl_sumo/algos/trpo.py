@@ -7,6 +7,8 @@ backtracking line search (accept if the surrogate improves and mean KL <= delta,
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch.distributions import Normal
 
@@ -47,37 +49,36 @@ class TRPO(Learner):
         return Normal(d.loc.clone(), d.scale.clone())
 
     def fvp(self, batch: RolloutBatch):
-        return fisher_vector_product(self.actor, batch.obs[::self.cfg.fvp_subsample], self.cfg.cg_damping)
+        return fisher_vector_product(self.actor, batch.obs[::self.config.fvp_sample_freq], self.config.cg_damping)
 
-    def actor_update(self, batch: RolloutBatch) -> dict[str, float]:
-        adv = self.surrogate_advantage(batch.adv_r, batch.adv_c).detach()
+    def actor_update(self, batch: RolloutBatch, jc: float) -> dict[str, float]:
+        adv = self.surrogate_advantage(batch.adv_r, batch.adv_c, jc).detach()
         params = list(self.actor.parameters())
         old = self.old_distribution(batch)
         loss = self.surrogate_loss(batch, adv)
         loss_before = float(loss.detach())
         g = -flat_grad(loss, params)
         fvp = self.fvp(batch)
-        x = conjugate_gradient(fvp, g, self.cfg.cg_iters)
+        x = conjugate_gradient(fvp, g, self.config.cg_iters)
         xfx = torch.dot(x, fvp(x))
-        step = torch.sqrt(2.0 * self.cfg.target_kl / (xfx + 1e-8)) * x
+        step = torch.sqrt(2.0 * self.config.target_kl / (xfx + 1e-8)) * x
 
         def accept() -> tuple[bool, dict[str, float]]:
             with torch.no_grad():
                 new_loss = float(self.surrogate_loss(batch, adv))
                 kl = float(mean_kl(old, self.actor(batch.obs)))
-            ok = bool(torch.isfinite(torch.tensor(new_loss))) and loss_before - new_loss >= 0 \
-                and kl <= self.cfg.target_kl
+            ok = math.isfinite(new_loss) and loss_before - new_loss >= 0 and kl <= self.config.target_kl
             return ok, {"charts/kl": kl, "losses/actor": new_loss}
 
-        step, accepted, info = backtracking_line_search(self.actor, step, accept, self.cfg.line_search_steps,
-                                                        self.cfg.line_search_decay)
+        step, accepted, info = backtracking_line_search(self.actor, step, accept, self.config.line_search_steps,
+                                                        self.config.line_search_decay)
         set_flat_params(self.actor, flat_params(self.actor) + step)
         info.update({"charts/line_search_step": float(accepted), "losses/actor_before": loss_before})
         return info
 
     def update(self, batch: RolloutBatch, jc: float) -> dict[str, float]:
-        self.jc = float(jc)
-        info = self.before_update(self.jc)
-        info.update(self.actor_update(batch))
-        info.update(self.fit_critics(batch, self.cfg.update_iters, min(self.cfg.minibatch_size, batch.obs.shape[0])))
+        info = self.before_update(jc)
+        info.update(self.actor_update(batch, jc))
+        info.update(self.fit_critics(batch, self.config.update_iters,
+                                     min(self.config.minibatch_size, batch.obs.shape[0])))
         return info

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import torch
 
-from .core.multipliers import PIDLagrange
+from .core.multipliers import PIDLagrange, lagrangian_advantage
 from .trpo import TRPO
 
 
@@ -15,15 +15,14 @@ class TRPOPID(TRPO):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        c = self.cfg
+        c = self.config
         self.pid = PIDLagrange(self.cost_limit, c.kp, c.ki, c.kd, c.d_delay, c.alpha_p, c.alpha_d, c.i_init)
 
     def before_update(self, jc: float) -> dict[str, float]:
         return {"charts/lambda": self.pid.update(jc)}
 
-    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor) -> torch.Tensor:
-        lam = self.pid.value
-        return (adv_r - lam * adv_c) / (1.0 + lam)
+    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor, jc: float) -> torch.Tensor:
+        return lagrangian_advantage(adv_r, adv_c, self.pid.value)
 
     def multiplier_state(self) -> dict:
         return {"pid": self.pid.state_dict()}

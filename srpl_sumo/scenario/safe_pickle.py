@@ -18,9 +18,14 @@ import numpy as np
 
 from .errors import ScenarioError
 
-_NUMPY_RECONSTRUCT = np._core.multiarray._reconstruct if hasattr(np, "_core") else np.core.multiarray._reconstruct
-_NUMPY_SCALAR = np._core.multiarray.scalar if hasattr(np, "_core") else np.core.multiarray.scalar
-_NUMPY_FROMBUFFER = np._core.numeric._frombuffer if hasattr(np, "_core") else np.core.numeric._frombuffer
+try:  # numpy >= 2 (numpy 1.26 has a numpy._core whose submodules must be imported by name)
+    from numpy._core.multiarray import _reconstruct as _NUMPY_RECONSTRUCT
+    from numpy._core.multiarray import scalar as _NUMPY_SCALAR
+    from numpy._core.numeric import _frombuffer as _NUMPY_FROMBUFFER
+except ImportError:  # pragma: no cover
+    from numpy.core.multiarray import _reconstruct as _NUMPY_RECONSTRUCT
+    from numpy.core.multiarray import scalar as _NUMPY_SCALAR
+    from numpy.core.numeric import _frombuffer as _NUMPY_FROMBUFFER
 
 ALLOWED_GLOBALS: dict[tuple[str, str], Any] = {
     ("numpy.core.multiarray", "_reconstruct"): _NUMPY_RECONSTRUCT,

@@ -100,18 +100,18 @@ def test_gae_independent_per_env_and_batch_normalisation():
 
 
 def test_lagrange_is_one_adam_step_per_epoch_then_clamped():
-    d, lr, lam0 = 1.0, 0.1, 0.05
-    lag = Lagrange(d, lambda_init=lam0, lambda_lr=lr)
+    d, lr, multiplier0 = 1.0, 0.1, 0.05
+    lag = Lagrange(d, lambda_init=multiplier0, lambda_lr=lr)
     jcs = [3.0, 2.0] + [0.0] * 12
     m = v = 0.0
-    lam = lam0
+    multiplier = multiplier0
     for k, jc in enumerate(jcs, start=1):
         grad = -(jc - d)  # d/dlambda of -lambda (Jc - d)
         m = 0.9 * m + 0.1 * grad
         v = 0.999 * v + 0.001 * grad ** 2
-        lam = lam - lr * (m / (1 - 0.9 ** k)) / (math.sqrt(v / (1 - 0.999 ** k)) + 1e-8)
-        lam = max(lam, 0.0)
-        assert lag.update(jc) == pytest.approx(lam, abs=1e-6)
+        multiplier = multiplier - lr * (m / (1 - 0.9 ** k)) / (math.sqrt(v / (1 - 0.999 ** k)) + 1e-8)
+        multiplier = max(multiplier, 0.0)
+        assert lag.update(jc) == pytest.approx(multiplier, abs=1e-6)
     assert lag.value == 0.0  # driven to the clamp by the satisfied constraint
 
 
@@ -142,8 +142,11 @@ def test_conjugate_gradient_matches_direct_solve():
     m = rng.normal(size=(12, 12))
     a = torch.tensor(m @ m.T + 12 * np.eye(12))
     b = torch.tensor(rng.normal(size=12))
-    x = conjugate_gradient(lambda v: a @ v, b, iters=30, residual_tol=1e-20)
+    x = conjugate_gradient(lambda v: a @ v, b, iters=30, residual_tol=1e-20, eps=0.0)
     np.testing.assert_allclose(x.numpy(), np.linalg.solve(a.numpy(), b.numpy()), rtol=1e-6, atol=1e-9)
+    # OmniSafe's eps = 1e-6 in both denominators: within 1e-4 of the solve here, after its 15 iterations
+    x15 = conjugate_gradient(lambda v: a @ v, b, iters=15)
+    np.testing.assert_allclose(x15.numpy(), np.linalg.solve(a.numpy(), b.numpy()), rtol=1e-3, atol=1e-4)
 
 
 def test_fisher_vector_product_equals_explicit_hessian_of_kl_plus_damping():
@@ -243,7 +246,7 @@ def test_cpo_direction_on_constructed_problems():
     b1 = torch.tensor([1.0, 1.0], dtype=torch.float64) / math.sqrt(2)
     b_perp = torch.tensor([1.0, -1.0], dtype=torch.float64) / math.sqrt(2)
     for c, case in ((0.05, 1), (-0.05, 2)):
-        sol1 = cpo_direction(g, b1, g, b1, q, c=c, target_kl=delta)
+        sol1 = cpo_direction(g, b1, g, b1, q, c=c, target_kl=delta, direction="exact")
         assert sol1.case == case
         t = math.sqrt(2 * delta - c ** 2)
         best = max((-c * b1 + t * b_perp, -c * b1 - t * b_perp), key=lambda v: float(g @ v))
@@ -257,7 +260,7 @@ def test_running_normaliser_matches_numpy_and_clips():
     for chunk in np.array_split(data, 7):
         norm.update(chunk)
     np.testing.assert_allclose(norm.mean, data.mean(0), rtol=1e-10)
-    np.testing.assert_allclose(norm.var, data.var(0), rtol=1e-10)
+    np.testing.assert_allclose(norm.var, data.var(0, ddof=1), rtol=1e-10)  # OmniSafe: the sample variance
     assert norm(np.full((1, 4), 1e6)).max() == 5.0
     other = RunningNormalizer(4)
     other.load_state_dict(norm.state_dict())

@@ -18,7 +18,7 @@ import csv
 import numpy as np
 import pytest
 
-from srpl_sumo.algos import ALGO_CONFIGS, TOY_ENV_ID, TrainConfig, train
+from srpl_sumo.algos import ALGORITHMS, TOY_ENV_ID, TrainConfig, train
 
 COST_LIMIT = 2.5
 TOLERANCE = 1.5
@@ -42,7 +42,7 @@ WINDOW = {"ppo_lag": 20}
 def _final_cost(algo: str, tmp_path) -> tuple[float, float]:
     cfg = TrainConfig(algo=algo, env_id=TOY_ENV_ID, total_steps=40_000, steps_per_epoch=1000, num_envs=10,
                       hidden_sizes=(64, 64), cost_limit=COST_LIMIT, seed=0,
-                      algo_config=ALGO_CONFIGS[algo](**SETTINGS[algo]))
+                      algo_config=ALGORITHMS[algo].config(**SETTINGS[algo]))
     run = train(cfg, tmp_path / algo, progress=False)
     with open(run / "progress.csv", newline="") as f:
         rows = list(csv.DictReader(f))[-WINDOW.get(algo, 10):]

@@ -114,7 +114,20 @@ def test_resume_is_bit_exact(tmp_path, case):
         kw["s2c"] = {"hidden": (8,), "batch_size": 16, "updates_per_epoch": 2, "min_buffer_size": 20,
                      "buffer_size": 500, "heldout_size": 100, "target_update_period": 1}
     straight = train(_config(total_steps=360, **kw), tmp_path / "straight", progress=False)
-    resumed = train(_config(total_steps=120, **kw), tmp_path / "resumed", progress=False)
+    # the same run stopped after its first epoch (as a kill would), so that the actor's rate decay, planned
+    # over the run's 3 epochs, is the same
+    stopped = Trainer(_config(total_steps=360, **kw), tmp_path / "resumed", progress=False)
+    update = stopped.learner.update
+
+    def update_once(batch, jc):
+        if stopped.epoch >= 1:
+            raise KeyboardInterrupt
+        return update(batch, jc)
+
+    stopped.learner.update = update_once
+    with pytest.raises(KeyboardInterrupt):
+        stopped.run()
+    resumed = tmp_path / "resumed"
     assert len(_rows(resumed)) == 1
     train(_config(total_steps=360, **kw), resumed, progress=False)
     assert (resumed / "progress.csv").read_text() == (straight / "progress.csv").read_text()

@@ -11,20 +11,28 @@ from .buffer import RolloutBatch, minibatches
 from .networks import Critic, GaussianActor, adam
 
 
+def linear_decay_lr(initial_lr: float, epochs_done: int, total_epochs: int) -> float:
+    """OmniSafe's LinearLR(start 1, end 0, total_iters=total_epochs) after `epochs_done` steps:
+    initial_lr * (1 - epochs_done / total_epochs), 0 from the last epoch on."""
+    return initial_lr * max(0.0, 1.0 - epochs_done / max(total_epochs, 1))
+
+
 class Learner:
     """Base of the seven algorithms. A leaf overrides only what differs: the multiplier update
     (`before_update`), the advantage it ascends (`surrogate_advantage`) or the actor step itself.
 
-    `update(batch, jc)` gets Jc (mean cost of recently completed episodes) explicitly from the trainer.
+    Jc (the mean cost of recently completed episodes) comes from the trainer as an argument of `update`
+    and is handed on to every hook that needs it; a learner keeps no per-epoch state of its own besides
+    its networks, optimisers and multipliers (all in `state_dict`).
     """
 
     name = "base"
     uses_cost = True
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], activation: str, cost_limit: float,
-                 algo: Any, critic_norm_coef: float = 0.001, max_grad_norm: float = 40.0,
+                 algo_config: Any, critic_norm_coef: float = 0.001, max_grad_norm: float = 40.0,
                  device: str | torch.device = "cpu") -> None:
-        self.cfg = algo
+        self.config = algo_config
         self.cost_limit = float(cost_limit)
         self.critic_norm_coef = critic_norm_coef
         self.max_grad_norm = max_grad_norm
@@ -32,22 +40,41 @@ class Learner:
         self.actor = GaussianActor(obs_dim, act_dim, hidden, activation).to(self.device)
         self.reward_critic = Critic(obs_dim, hidden, activation).to(self.device)
         self.cost_critic = Critic(obs_dim, hidden, activation).to(self.device)
-        self.actor_optimizer = adam(self.actor.parameters(), algo.actor_lr)
-        self.reward_critic_optimizer = adam(self.reward_critic.parameters(), algo.critic_lr)
-        self.cost_critic_optimizer = adam(self.cost_critic.parameters(), algo.critic_lr)
-        self.jc = 0.0
+        self.actor_optimizer = (adam(self.actor.parameters(), algo_config.actor_lr)
+                                if algo_config.actor_lr is not None else None)
+        self.reward_critic_optimizer = adam(self.reward_critic.parameters(), algo_config.critic_lr)
+        self.cost_critic_optimizer = adam(self.cost_critic.parameters(), algo_config.critic_lr)
 
     # --- hooks ------------------------------------------------------------------------------------------
     def before_update(self, jc: float) -> dict[str, float]:
         """Once per epoch before the policy step (multiplier updates); returns diagnostics."""
         return {}
 
-    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor) -> torch.Tensor:
+    def surrogate_advantage(self, adv_r: torch.Tensor, adv_c: torch.Tensor, jc: float) -> torch.Tensor:
         """The advantage the actor ascends; unconstrained: the reward advantage."""
         return adv_r
 
     def update(self, batch: RolloutBatch, jc: float) -> dict[str, float]:
         raise NotImplementedError
+
+    # --- actor learning rate ----------------------------------------------------------------------------
+    @property
+    def actor_lr(self) -> float:
+        """The actor optimiser's current rate (0 for the natural-gradient learners, which have none)."""
+        return float(self.actor_optimizer.param_groups[0]["lr"]) if self.actor_optimizer is not None else 0.0
+
+    def schedule_actor_lr(self, epochs_done: int, total_epochs: int) -> float:
+        """Set the actor's rate for the epoch after `epochs_done` epochs of `total_epochs` and return it:
+        linear decay to 0 when the config asks for it (OmniSafe steps its LinearLR once per epoch), else the
+        initial rate. A pure function of the epoch, so a resumed run sets the same rate."""
+        if self.actor_optimizer is None:
+            return 0.0
+        lr = self.config.actor_lr
+        if getattr(self.config, "linear_lr_decay", False):
+            lr = linear_decay_lr(lr, epochs_done, total_epochs)
+        for group in self.actor_optimizer.param_groups:
+            group["lr"] = lr
+        return lr
 
     # --- shared pieces ----------------------------------------------------------------------------------
     def _critic_step(self, critic: nn.Module, optimizer: torch.optim.Optimizer, obs: torch.Tensor,
@@ -89,22 +116,24 @@ class Learner:
         return None
 
     def state_dict(self) -> dict:
-        return {"actor": self.actor.state_dict(), "reward_critic": self.reward_critic.state_dict(),
-                "cost_critic": self.cost_critic.state_dict(),
-                "actor_optimizer": self.actor_optimizer.state_dict(),
-                "reward_critic_optimizer": self.reward_critic_optimizer.state_dict(),
-                "cost_critic_optimizer": self.cost_critic_optimizer.state_dict(),
-                "multipliers": self.multiplier_state(), "jc": self.jc}
+        state = {"actor": self.actor.state_dict(), "reward_critic": self.reward_critic.state_dict(),
+                 "cost_critic": self.cost_critic.state_dict(),
+                 "reward_critic_optimizer": self.reward_critic_optimizer.state_dict(),
+                 "cost_critic_optimizer": self.cost_critic_optimizer.state_dict(),
+                 "multipliers": self.multiplier_state()}
+        if self.actor_optimizer is not None:
+            state["actor_optimizer"] = self.actor_optimizer.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.actor.load_state_dict(state["actor"])
         self.reward_critic.load_state_dict(state["reward_critic"])
         self.cost_critic.load_state_dict(state["cost_critic"])
-        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        if self.actor_optimizer is not None:
+            self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.reward_critic_optimizer.load_state_dict(state["reward_critic_optimizer"])
         self.cost_critic_optimizer.load_state_dict(state["cost_critic_optimizer"])
         self.load_multiplier_state(state["multipliers"])
-        self.jc = float(state["jc"])
 
 
 def _mean(xs: list[float]) -> float:

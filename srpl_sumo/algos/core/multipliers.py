@@ -7,6 +7,12 @@ from collections import deque
 import torch
 
 
+def lagrangian_advantage(adv_r: torch.Tensor, adv_c: torch.Tensor, multiplier: float) -> torch.Tensor:
+    """(A_r - lambda A_c) / (1 + lambda): the advantage PPOLag and TRPOPID ascend, with lambda the Lagrange
+    multiplier; dividing by 1 + lambda keeps its scale that of A_r however large lambda grows (OmniSafe)."""
+    return (adv_r - multiplier * adv_c) / (1.0 + multiplier)
+
+
 class Lagrange:
     """Gradient-ascent multiplier (PPO-Lagrangian).
 

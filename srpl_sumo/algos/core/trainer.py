@@ -64,8 +64,21 @@ def make_augmenter(config: TrainConfig, obs_dim: int) -> Augmenter:
 def make_learner(config: TrainConfig, obs_dim: int, act_dim: int) -> Learner:
     from ..registry import ALGORITHMS
 
-    return ALGORITHMS[config.algo](obs_dim, act_dim, config.hidden_sizes, config.activation, config.cost_limit,
-                                   config.algo_config, config.critic_norm_coef, config.max_grad_norm, config.device)
+    learner = ALGORITHMS[config.algo].learner
+    return learner(obs_dim, act_dim, config.hidden_sizes, config.activation, config.cost_limit,
+                   config.algo_config, config.critic_norm_coef, config.max_grad_norm, config.device)
+
+
+def planned_epochs(config: TrainConfig) -> int:
+    """Epochs the run will have: the loop's own arithmetic (the last epoch may be shorter). The actor's
+    linear rate decay reaches 0 at the end of the last one."""
+    n = config.num_envs
+    done, epochs = 0, 0
+    while done < config.total_steps:
+        steps = min(config.steps_per_epoch, config.total_steps - done)
+        done += max(1, math.ceil(steps / n)) * n
+        epochs += 1
+    return epochs
 
 
 def scenario_hash(env_kwargs: dict[str, Any]) -> str | None:
@@ -173,7 +186,7 @@ class Trainer:
         self.learner = make_learner(config, self.obs_dim + self.extra_dim, self.act_dim)
         self.normalizer = RunningNormalizer(self.obs_dim) if config.obs_normalize else IdentityNormalizer(self.obs_dim)
         self.collector = Collector(self.workers, self.learner, self.normalizer, augmenter, config.env_id,
-                                   config.jc_window, config.gamma, config.lam, config.lam_c)
+                                   config.jc_window, config.gamma, config.gae_lambda, config.gae_lambda_c)
         self.epoch = 0
         self.env_steps = 0
         self.rows: list[dict[str, Any]] = []
@@ -250,6 +263,7 @@ class Trainer:
                        desc=f"{cfg.label} seed {cfg.seed}", dynamic_ncols=True)
         try:
             n = self.workers.num_envs
+            total_epochs = planned_epochs(cfg)
             while self.env_steps < cfg.total_steps:
                 steps = min(cfg.steps_per_epoch, cfg.total_steps - self.env_steps)
                 per_env = max(1, math.ceil(steps / n))
@@ -259,6 +273,7 @@ class Trainer:
                 s2c = self.augmenter.update() if self.augmenter is not None else {}
                 t2 = time.perf_counter()
                 jc = self.collector.jc
+                self.learner.schedule_actor_lr(self.epoch, total_epochs)
                 info = self.learner.update(buf.batch(self.learner.device), jc)
                 t3 = time.perf_counter()
                 self.epoch += 1
@@ -269,6 +284,8 @@ class Trainer:
                                        "costs/step_cost": float(buf.cost.mean())}
                 row.update(stats.summary())
                 row.update({k: float(v) for k, v in info.items()})
+                # OmniSafe's Train/LR: the rate after this epoch's decay step, i.e. what the next epoch uses
+                row["charts/actor_lr"] = self.learner.schedule_actor_lr(self.epoch, total_epochs)
                 row.update({f"s2c/{k}": float(v) for k, v in s2c.items()})
                 self.rows.append(row)
                 self.timing.append({"epoch": self.epoch, "env_steps": self.env_steps, "time/collect_s": t1 - t0,

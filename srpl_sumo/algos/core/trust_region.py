@@ -34,21 +34,25 @@ def flat_grad(output: torch.Tensor, params: Iterable[torch.Tensor], retain_graph
 
 
 def conjugate_gradient(matvec: Callable[[torch.Tensor], torch.Tensor], b: torch.Tensor, iters: int = 15,
-                       residual_tol: float = 1e-10) -> torch.Tensor:
-    """Approximate x = A^-1 b for symmetric positive-definite A given only v -> A v (no matrix formed)."""
+                       residual_tol: float = 1e-10, eps: float = 1e-6) -> torch.Tensor:
+    """Approximate x = A^-1 b for symmetric positive-definite A given only v -> A v (no matrix formed).
+
+    OmniSafe 0.5.0's iteration (utils/math.py), so that the natural-gradient steps agree: `eps` in both
+    denominators, stop once |r| < residual_tol after an update.
+    """
     x = torch.zeros_like(b)
     r = b.clone()
     p = b.clone()
     rr = torch.dot(r, r)
     for _ in range(iters):
-        if rr < residual_tol:
-            break
         ap = matvec(p)
-        alpha = rr / (torch.dot(p, ap) + 1e-12)
+        alpha = rr / (torch.dot(p, ap) + eps)
         x += alpha * p
         r -= alpha * ap
         rr_new = torch.dot(r, r)
-        p = r + (rr_new / rr) * p
+        if torch.sqrt(rr_new) < residual_tol:
+            break
+        p = r + (rr_new / (rr + eps)) * p
         rr = rr_new
     return x
 
@@ -69,10 +73,11 @@ def fisher_vector_product(actor: nn.Module, obs: torch.Tensor, damping: float = 
 
 
 def backtracking_line_search(actor: nn.Module, step: torch.Tensor,
-                             accept: Callable[[], tuple[bool, dict[str, float]]], max_steps: int = 15,
+                             accept: Callable[[], tuple[bool | None, dict[str, float]]], max_steps: int = 15,
                              decay: float = 0.8) -> tuple[torch.Tensor, int, dict[str, float]]:
     """Try theta_old + decay^k step for k = 0..max_steps-1; `accept()` judges the actor as currently set.
 
+    `accept()` returns True (take this step), False (try the next, shorter one) or None (give up: no step).
     Returns the accepted step (zeros if none), the 1-based accepted try (0 = none) and accept()'s
     diagnostics of the last try. The actor is left at theta_old; the caller applies the step.
     """
@@ -83,6 +88,8 @@ def backtracking_line_search(actor: nn.Module, step: torch.Tensor,
         for k in range(max_steps):
             set_flat_params(actor, theta_old + frac * step)
             ok, info = accept()
+            if ok is None:
+                break
             if ok:
                 return frac * step, k + 1, info
             frac *= decay
