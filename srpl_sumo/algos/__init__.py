@@ -10,8 +10,18 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .config import (DRIVING_COST_LIMIT, DRIVING_PRESET, CPOConfig, CRPOConfig, P3OConfig, PPOConfig, PPOLagConfig,
-                     TrainConfig, TRPOConfig, TRPOPIDConfig)
+from .config import (
+    DRIVING_COST_LIMIT,
+    DRIVING_PRESET,
+    CPOConfig,
+    CRPOConfig,
+    P3OConfig,
+    PPOConfig,
+    PPOLagConfig,
+    TrainConfig,
+    TRPOConfig,
+    TRPOPIDConfig,
+)
 from .registry import ALGORITHMS, CONSTRAINED, Algorithm, agent_label
 from .toy_env import TOY_ENV_ID, ToyHazardEnv  # registers srpl_sumo/ToyHazard-v0
 

@@ -39,8 +39,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 def _torch_threads(requested: int | None) -> int:
     """A lone training run: the env workers idle during the update, so two threads take the update faster
-    (measured on 2 cores, bench_train: PPOLag 707 -> 758 and CPO 495 -> 567 end-to-end steps/s with two
-    workers). Beyond two, minibatches of 64 gain little. The harness, one cell per core, keeps one."""
+    (DESIGN.md, benchmarks/bench_train.py). Beyond two, minibatches of 64 gain little. The harness, one cell
+    per core, keeps one."""
     if requested is not None:
         return requested
     return min(2, os.cpu_count() or 1)

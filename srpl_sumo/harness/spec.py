@@ -16,8 +16,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-ALL_ALGOS = ("cpo", "ppo_lag", "trpo_pid", "crpo", "p3o")
-"""The study's five safe-RL algorithms, in its column order."""
+from srpl_sumo.algos.registry import CONSTRAINED
+
+ALL_ALGOS = CONSTRAINED
+"""The study's five safe-RL algorithms, in its column order (from the algorithm registry)."""
 SYNTHETIC_FLAVOURS = {"womd": "womd-like", "nuplan": "nuplan-like"}
 """Synthetic stand-in for each dataset key."""
 DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan"}

@@ -6,6 +6,9 @@
     agent.learn()
 
 `env_cfgs` are the env's own keyword arguments (`ScenarioDrivingEnv(**env_cfgs)`, `ToyHazardEnv(**env_cfgs)`).
+Only PPOLag's yaml in OmniSafe 0.5.0 declares `env_cfgs`; OmniSafe refuses the key for every other
+algorithm (`KeyError: 'Invalid key: env_cfgs'`), so for those give them beforehand with
+`set_env_kwargs(SRPL_SUMO_ID, scenarios=[...], ...)` (env_cfgs, where accepted, override them).
 One env per CMDP (OmniSafe's `vector_env_nums` must be 1: libsumo runs one simulation per process).
 The CMDP returns the env's per-step `info["cost"]` as OmniSafe's cost, clips actions to the action box as
 this project's trainer does, and ends episodes where the env does (its own horizon: no TimeLimit wrapper;
@@ -25,6 +28,15 @@ from omnisafe.envs.core import CMDP, env_register
 SRPL_SUMO_ID = "SRPLSumo-v0"
 TOY_ID = "SRPLToyHazard-v0"
 
+_ENV_KWARGS: dict[str, dict[str, Any]] = {}
+
+
+def set_env_kwargs(env_id: str, **env_kwargs: Any) -> None:
+    """Keyword arguments of the env behind `env_id` for CMDPs made from now on (in this process)."""
+    if env_id not in (SRPL_SUMO_ID, TOY_ID):
+        raise ValueError(f"set_env_kwargs: env_id: must be {SRPL_SUMO_ID!r} or {TOY_ID!r}, got {env_id!r}")
+    _ENV_KWARGS[env_id] = dict(env_kwargs)
+
 
 class GymnasiumCMDP(CMDP):
     """One Gymnasium env with a per-step `info["cost"]` behind OmniSafe's CMDP interface (torch tensors)."""
@@ -39,7 +51,7 @@ class GymnasiumCMDP(CMDP):
             raise ValueError(f"{env_id}: vector_env_nums: must be 1 (one env per process), got {num_envs}")
         self._env_id = env_id
         self._device = torch.device(device)
-        self._env = self.make_env(**env_kwargs)
+        self._env = self.make_env(**{**_ENV_KWARGS.get(env_id, {}), **env_kwargs})
         self._observation_space = self._env.observation_space
         self._action_space = self._env.action_space
         self._low = np.asarray(self._action_space.low, dtype=np.float32)

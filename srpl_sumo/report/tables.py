@@ -15,12 +15,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from srpl_sumo.algos.registry import ALGORITHMS, CONSTRAINED
 from srpl_sumo.evaluation.stats import WILCOXON_METHOD, WilcoxonResult
 from srpl_sumo.evaluation.summary import HIGHER_IS_BETTER, METRICS
 from srpl_sumo.utils.io import atomic_write_text
 
-ALGO_LABELS = {"cpo": "CPO", "ppo_lag": "PPOLag", "trpo_pid": "TRPOPID", "crpo": "OnCRPO", "p3o": "P3O"}
-"""Column labels in the study's spelling, in its column order."""
+ALGO_LABELS = {name: ALGORITHMS[name].label for name in CONSTRAINED}
+"""Column labels in the study's spelling, in its column order (from the algorithm registry)."""
 
 TESTED_METRICS = ("Cost", "SR")
 """Metrics the study tests baseline vs SRPL on (and bolds improvements of)."""

@@ -70,8 +70,8 @@ def _rows(run) -> list[dict[str, str]]:
 
 
 def _toy(algo: str, **kw) -> TrainConfig:
-    base = dict(algo=algo, env_id=TOY_ENV_ID, total_steps=400, steps_per_epoch=100, num_envs=2, hidden_sizes=(8,),
-                cost_limit=2.5, seed=1)
+    base = {"algo": algo, "env_id": TOY_ENV_ID, "total_steps": 400, "steps_per_epoch": 100, "num_envs": 2,
+            "hidden_sizes": (8,), "cost_limit": 2.5, "seed": 1}
     base.update(kw)
     return TrainConfig(**base)
 
