@@ -14,8 +14,8 @@ updates, parameters compared to 1e-5: benchmarks/omnisafe_peer/one_update.py).
 Prints, per algorithm and library, the final EpRet and EpCost as mean (std) over seeds, where a seed's final
 value is the mean over its last 50 episodes (OmniSafe's Metrics/EpRet window of the last epoch; ours the
 mean of the last epochs' episode means, 50 episodes in all), and a verdict: "within" when for
-both metrics |mean_ours - mean_omnisafe| <= 2 * sqrt(std_ours^2 / n + std_omnisafe^2 / n) (the seed spread
-of the difference). Writes table.md, results.json, one_update.json and curves.png under --out.
+both metrics |mean_ours - mean_omnisafe| <= 2 * sqrt(std_ours^2 / n_ours + std_omnisafe^2 / n_omnisafe) (the
+seed spread of the difference). Writes table.md, results.json, one_update.json and curves.png under --out.
 """
 
 from __future__ import annotations
@@ -73,6 +73,8 @@ def _command(lib: str, settings: dict, out: Path, peer: Path) -> list[str]:
 def _run_all(jobs: list[tuple[str, dict, Path]], peer: Path, parallel: int) -> list[str]:
     """Run the missing jobs `parallel` at a time; prints progress with an ETA; returns failures."""
     todo = [j for j in jobs if not (j[2] / "curve.json").exists()]
+    if parallel == 0:
+        return []
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     print(f"{len(jobs) - len(todo)} of {len(jobs)} runs already done; running {len(todo)}, {parallel} at a time",
           flush=True)
@@ -81,6 +83,8 @@ def _run_all(jobs: list[tuple[str, dict, Path]], peer: Path, parallel: int) -> l
     def one(job):
         lib, settings, out = job
         out.mkdir(parents=True, exist_ok=True)
+        if (out / "curve.json").exists():  # finished meanwhile by another driver
+            return job, 0
         with open(out / "log.txt", "w") as log:
             proc = subprocess.run(_command(lib, settings, out, peer), stdout=log, stderr=subprocess.STDOUT, env=env,
                                   cwd=ROOT, check=False)
@@ -110,26 +114,28 @@ def _mean_std(xs: list[float]) -> tuple[float, float]:
     return statistics.fmean(xs), (statistics.stdev(xs) if len(xs) > 1 else 0.0)
 
 
-def summarise(curves: dict, seeds: int, episodes_per_epoch: int) -> tuple[list[dict], str]:
-    """Rows per algorithm and the Markdown table."""
+def summarise(curves: dict, episodes_per_epoch: int) -> tuple[list[dict], str]:
+    """Rows per algorithm and the Markdown table (n: the seeds each library finished)."""
     rows = []
-    lines = ["| algorithm | library | EpRet mean (std) | EpCost mean (std) | verdict |", "|---|---|---|---|---|"]
+    lines = ["| algorithm | library | seeds | EpRet mean (std) | EpCost mean (std) | verdict |",
+             "|---|---|---|---|---|---|"]
     for name in CONSTRAINED:
-        stats, off = {}, []
+        stats, off, n = {}, [], {}
         for lib in LIBRARIES:
             runs = curves.get((lib, name), [])
+            n[lib] = len(runs)
             stats[lib] = {k: _mean_std([_final(c, k, lib, episodes_per_epoch) for c in runs]) if runs
                           else (math.nan, math.nan)
                           for k in ("ep_ret", "ep_cost")}
         for key, label in (("ep_ret", "EpRet"), ("ep_cost", "EpCost")):
             (ma, sa), (mb, sb) = stats["srpl_sumo"][key], stats["omnisafe"][key]
-            if not abs(ma - mb) <= 2.0 * math.sqrt((sa ** 2 + sb ** 2) / seeds):
+            if not abs(ma - mb) <= 2.0 * math.sqrt(sa ** 2 / max(n["srpl_sumo"], 1) + sb ** 2 / max(n["omnisafe"], 1)):
                 off.append(label)
         verdict = "within" if not off else "OUTSIDE on " + ", ".join(off)
         rows.append({"algo": name, "label": ALGORITHMS[name].label, "stats": stats, "verdict": verdict})
         for lib in LIBRARIES:
             (mr, sr), (mc, sc) = stats[lib]["ep_ret"], stats[lib]["ep_cost"]
-            lines.append(f"| {ALGORITHMS[name].label} | {lib} | {mr:.2f} ({sr:.2f}) | {mc:.2f} ({sc:.2f}) | "
+            lines.append(f"| {ALGORITHMS[name].label} | {lib} | {n[lib]} | {mr:.2f} ({sr:.2f}) | {mc:.2f} ({sc:.2f}) | "
                          f"{verdict if lib == 'omnisafe' else ''} |")
     return rows, "\n".join(lines)
 
@@ -180,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--epochs", type=int, default=10)
     p.add_argument("--steps-per-epoch", type=int, default=500, help="a multiple of the 20-step episode")
-    p.add_argument("--jobs", type=int, default=2, help="runs at a time")
+    p.add_argument("--jobs", type=int, default=2, help="runs at a time (0: only summarise the runs already done)")
+    p.add_argument("--reverse", action="store_true", help="take the runs in reverse order (a second driver)")
     p.add_argument("--peer", type=Path, default=Path(os.environ.get("OMNISAFE_PEER", "/work/omnisafe_peer")))
     p.add_argument("--out", type=Path, default=ROOT / "reports" / "omnisafe_compare")
     p.add_argument("--worker", nargs=2, metavar=("SETTINGS", "OUT"), help=argparse.SUPPRESS)
@@ -196,13 +203,13 @@ def main(argv: list[str] | None = None) -> int:
     tag = f"e{args.epochs}x{args.steps_per_epoch}"
     jobs = [(lib, {**base, "name": name, "seed": seed}, args.out / "runs" / tag / lib / name / f"seed{seed}")
             for seed in range(args.seeds) for name in CONSTRAINED for lib in LIBRARIES]
-    failures = _run_all(jobs, args.peer, args.jobs)
+    failures = _run_all(jobs[::-1] if args.reverse else jobs, args.peer, args.jobs)
     curves: dict = {}
     for lib, settings, out in jobs:
         if (out / "curve.json").exists():
             curves.setdefault((lib, settings["name"]), []).append(json.loads((out / "curve.json").read_text()))
     episodes_per_epoch = args.steps_per_epoch // SHARED["env_kwargs"]["max_steps"]
-    rows, table = summarise(curves, args.seeds, episodes_per_epoch)
+    rows, table = summarise(curves, episodes_per_epoch)
     checks = _one_update(args.peer, args.out)
     check_lines = ["| algorithm | Jc | CPO direction | CPO case | max abs param diff | actor moved | |",
                    "|---|---|---|---|---|---|---|"]

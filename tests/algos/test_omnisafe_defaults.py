@@ -131,3 +131,22 @@ def test_jc_is_zero_until_an_episode_ends(tmp_path):
     rows = _rows(train(cfg, tmp_path / "b", progress=False))
     assert float(rows[0]["charts/episodes"]) == 0.0 and float(rows[0]["costs/jc"]) == 0.0
     assert math.isfinite(float(rows[0]["charts/lambda"]))
+
+
+def test_jc_reaches_the_hooks_as_an_argument_and_is_not_stored():
+    from srpl_sumo.algos.core.buffer import RolloutBatch
+
+    torch.manual_seed(0)
+    n = 64
+    batch = RolloutBatch(obs=torch.randn(n, 3), act=torch.randn(n, 2), logp=torch.full((n,), -2.0),
+                         adv_r=torch.randn(n), adv_c=torch.randn(n), target_r=torch.randn(n), target_c=torch.randn(n))
+    steps = {}
+    for jc in (0.0, 10.0):  # d = 2.5, distance 2: a reward step, then a cost step
+        torch.manual_seed(1)
+        learner = make_learner(TrainConfig(algo="crpo", hidden_sizes=(4,), cost_limit=2.5), 3, 2)
+        before = [p.detach().clone() for p in learner.actor.parameters()]
+        info = learner.update(batch, jc)
+        steps[jc] = torch.cat([(p.detach() - b).reshape(-1) for p, b in zip(learner.actor.parameters(), before)])
+        assert info["charts/crpo_cost_step"] == float(jc > 4.5)
+        assert not hasattr(learner, "jc") and "jc" not in learner.state_dict()
+    assert not torch.allclose(steps[0.0], steps[10.0])
