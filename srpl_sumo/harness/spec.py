@@ -16,10 +16,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from srpl_sumo.algos.registry import CONSTRAINED
 from srpl_sumo.utils import checks
 
-ALL_ALGOS = ("cpo", "ppo_lag", "trpo_pid", "crpo", "p3o")
-"""The study's five safe-RL algorithms, in its column order."""
+ALL_ALGOS = CONSTRAINED
+"""The study's five safe-RL algorithms, in its column order (from the algorithm registry)."""
 SYNTHETIC_FLAVOURS = {"womd": "womd-like", "nuplan": "nuplan-like"}
 """Synthetic stand-in for each dataset key."""
 DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan"}
