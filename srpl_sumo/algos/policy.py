@@ -88,6 +88,8 @@ def load_policy(checkpoint: str | os.PathLike, augmenter: Augmenter | None = Non
                 s2c["hidden"] = tuple(s2c["hidden"])
             augmenter = SRPLAugmenter(obs_dim, S2CConfig(**s2c), seed=int(cfg["seed"]), device=device)
         augmenter.load_state_dict(state["augmenter"])
+        if hasattr(augmenter, "attach_normalizer"):
+            augmenter.attach_normalizer(normalizer)
         if augmenter.extra_dim != extra_dim:
             raise ValueError(f"{path}: augmenter: extra_dim {augmenter.extra_dim} != checkpoint's {extra_dim}")
     else:

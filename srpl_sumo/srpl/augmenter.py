@@ -2,22 +2,26 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import math
+from typing import Any
 
 import numpy as np
 import torch
 
-from .buffer import LabelBuffer
+from .buffer import HistoryBuffer, LabelBuffer
 from .config import S2CConfig
 from .diagnostics import expected_calibration_error, top1_accuracy
 from .labels import steps_to_cost_labels
-from .model import S2CModel, TargetProbs, numpy_probs
+from .model import S2CModel, TargetProbs, numpy_features, scale_log_probs
 
-STATE_VERSION = 1
+STATE_VERSION = 2
 _NUMPY_MAX_ROWS = 4  # up to here numpy beats eager torch; beyond, numpy's BLAS threads can stall on a busy machine
 _EVAL_CHUNK = 4096
+_LEGACY = {"buffer": "fifo", "p_input": "raw", "s2c_input": "raw"}
+"""What a version-1 state (before these options existed) did."""
 
 
 class SRPLAugmenter:
@@ -25,9 +29,14 @@ class SRPLAugmenter:
 
     The learner calls, per epoch: `augment` on every observation it feeds to the policy and critics
     during the rollout (the update reuses those stored inputs, so old log-probabilities stay valid),
-    `add_episode` for every finished episode, then `update()` once before the policy update; a new
-    target model takes effect from the next rollout. The appended probabilities come from the target
-    model and carry no gradient.
+    `add_episode` for every finished episode (raw observations), then `update()` once before the policy
+    update; a new target model takes effect from the next rollout. The appended features come from the
+    target model and carry no gradient.
+
+    With `s2c_input="normalized"` the S2C model reads what the policy reads: the learner's normaliser applied to
+    the raw observation (`attach_normalizer`; without one, the raw observation). Buffers keep raw states, and
+    every training round and diagnostic normalises them with the normaliser as it is then, the one the next
+    rollout starts from.
     """
 
     def __init__(self, obs_dim: int, config: S2CConfig | None = None, seed: int = 0, device: str = "cpu") -> None:
@@ -37,53 +46,91 @@ class SRPLAugmenter:
         self.config = config if config is not None else S2CConfig()
         self.seed = int(seed)
         self.device = torch.device(device)
-        cfg = self.config
-        with torch.random.fork_rng(devices=[]):
+        self.normalizer: Any = None
+        with torch.random.fork_rng(devices=[]):  # never draws from the trainer's RNG: SRPL and baseline stay paired
             torch.manual_seed(self.seed)
-            self.model = S2CModel(self.obs_dim, cfg.n_bins, cfg.hidden).to(self.device)
-        self.target = S2CModel(self.obs_dim, cfg.n_bins, cfg.hidden).to(self.device)
+            self.model = S2CModel(self.obs_dim, self.config.n_bins, self.config.hidden).to(self.device)
+        self.target = copy.deepcopy(self.model)
         self.target.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.lr)
-        self.buffer = LabelBuffer(cfg.buffer_size, self.obs_dim)
-        self.heldout = LabelBuffer(cfg.heldout_size, self.obs_dim)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.config.lr)
+        self._new_buffers()
         self._rng = np.random.default_rng(self.seed)
         self.rounds = 0
         self.trained_rounds = 0
+        self.target_round = 0
         self.episodes_added = 0
-        self._sync_target()
+        self._sync_target(count=False)
+
+    def _new_buffers(self) -> None:
+        cfg = self.config
+        if cfg.buffer == "history":
+            self.buffer: HistoryBuffer | LabelBuffer = HistoryBuffer(cfg.bin_capacity, self.obs_dim, cfg.n_bins,
+                                                                     self.seed)
+        else:
+            self.buffer = LabelBuffer(cfg.buffer_size, self.obs_dim)
+        self.heldout = LabelBuffer(cfg.heldout_size, self.obs_dim)
 
     @property
     def extra_dim(self) -> int:
-        """Width appended to the observation: one probability per steps-to-cost bin."""
+        """Width appended to the observation: one feature per steps-to-cost bin."""
         return self.config.n_bins
 
-    def _sync_target(self) -> None:
+    @property
+    def reads_normalized(self) -> bool:
+        """True: callers pass the normalised observation (the policy's input) to `augment`/`features`."""
+        return self.config.s2c_input == "normalized"
+
+    def attach_normalizer(self, normalizer: Any) -> None:
+        """The learner's observation normaliser (an object called on raw arrays), used to train and evaluate."""
+        self.normalizer = normalizer
+
+    def s2c_inputs(self, raw_obs: np.ndarray) -> np.ndarray:
+        """What the S2C model reads for raw observations: normalised by the attached normaliser, or raw."""
+        if self.reads_normalized and self.normalizer is not None:
+            return np.asarray(self.normalizer(raw_obs), dtype=np.float32)
+        return np.asarray(raw_obs, dtype=np.float32)
+
+    def _sync_target(self, count: bool = True) -> None:
         self.target.load_state_dict(self.model.state_dict())
         self.target.eval()
         self._target_np = self.target.numpy_weights() if self.device.type == "cpu" else None
+        if count:
+            self.target_round = self.trained_rounds
 
-    def probs(self, raw_obs: torch.Tensor) -> torch.Tensor:
-        """S2C_target(raw_obs): (..., n_bins) probabilities, detached, on raw_obs's device."""
-        if raw_obs.shape[-1] != self.obs_dim:
-            raise ValueError(f"SRPLAugmenter.probs: expected last dim {self.obs_dim}, got shape {tuple(raw_obs.shape)}")
-        lead = raw_obs.shape[:-1]
-        rows = math.prod(lead)
-        if self._target_np is not None and rows <= _NUMPY_MAX_ROWS and raw_obs.device.type == "cpu":
-            x = raw_obs.detach().reshape(rows, self.obs_dim).numpy()
-            return torch.from_numpy(numpy_probs(self._target_np, x)).reshape(*lead, self.extra_dim)
+    def _check(self, x: torch.Tensor, where: str) -> tuple[tuple[int, ...], int]:
+        if x.shape[-1] != self.obs_dim:
+            raise ValueError(f"SRPLAugmenter.{where}: expected last dim {self.obs_dim}, got shape {tuple(x.shape)}")
+        return tuple(x.shape[:-1]), math.prod(x.shape[:-1])
+
+    def probs(self, s2c_obs: torch.Tensor) -> torch.Tensor:
+        """S2C_target(s2c_obs): (..., n_bins) probabilities, detached, on the input's device."""
+        self._check(s2c_obs, "probs")
         with torch.no_grad():
-            p = self.target.probs(raw_obs.detach().to(self.device, torch.float32))
-        return p.to(raw_obs.device)
+            p = self.target.probs(s2c_obs.detach().to(self.device, torch.float32))
+        return p.to(s2c_obs.device)
+
+    def features(self, s2c_obs: torch.Tensor) -> torch.Tensor:
+        """What actor and critics get from the target for `s2c_obs` (`p_input`: p or scaled log p), detached."""
+        lead, rows = self._check(s2c_obs, "features")
+        p_input = self.config.p_input
+        if self._target_np is not None and rows <= _NUMPY_MAX_ROWS and s2c_obs.device.type == "cpu":
+            x = s2c_obs.detach().reshape(rows, self.obs_dim).numpy()
+            return torch.from_numpy(numpy_features(self._target_np, x, p_input)).reshape(*lead, self.extra_dim)
+        with torch.no_grad():
+            logits = self.target(s2c_obs.detach().to(self.device, torch.float32))
+            f = scale_log_probs(torch.log_softmax(logits, -1)) if p_input == "log" else torch.softmax(logits, -1)
+        return f.to(s2c_obs.device)
 
     def rollout_probs(self) -> TargetProbs:
-        """S2C_target as a picklable numpy function for the rollout workers (frozen until the next sync)."""
+        """The target's features as a picklable numpy function for the rollout workers (frozen until the next
+        sync); its `reads_normalized` says which observation to feed it."""
         weights = self._target_np if self._target_np is not None else self.target.numpy_weights()
-        return TargetProbs(weights)
+        return TargetProbs(weights, self.config.p_input, self.reads_normalized)
 
-    def augment(self, policy_obs: torch.Tensor, raw_obs: torch.Tensor | None = None) -> torch.Tensor:
-        """[policy_obs, S2C_target(raw_obs)]; the policy may see normalised obs while S2C sees raw ones."""
-        p = self.probs(policy_obs if raw_obs is None else raw_obs)
-        return torch.cat([policy_obs, p.to(policy_obs.device, policy_obs.dtype)], dim=-1)
+    def augment(self, policy_obs: torch.Tensor, s2c_obs: torch.Tensor | None = None) -> torch.Tensor:
+        """[policy_obs, features(s2c_obs)]; `s2c_obs` defaults to `policy_obs` (see `reads_normalized`)."""
+        f = self.features(policy_obs if s2c_obs is None else s2c_obs)
+        return torch.cat([policy_obs, f.to(policy_obs.device, policy_obs.dtype)], dim=-1)
 
     def add_episode(self, raw_obs: np.ndarray, costs: np.ndarray, truncated: bool) -> None:
         """Label one episode (Algorithm 1) and store its states; `truncated` = cut before it terminated."""
@@ -112,11 +159,13 @@ class SRPLAugmenter:
             self.buffer.add(obs, bins)
 
     def update(self) -> dict[str, float]:
-        """One S2C training round (`updates_per_epoch` minibatch steps), target copy every K rounds.
+        """One S2C training round (`updates_per_epoch` minibatch steps); the target is copied on the first trained
+        round and then every `target_update_period` trained rounds.
 
-        Returns held-out `loss`, `accuracy`, `ece` and `majority_accuracy` (NaN while the held-out buffer is
-        empty), the mean minibatch `train_loss` (NaN when not trained), `buffer_size`, `heldout_size`,
-        `trained` and `target_updated` (0/1).
+        Returns the held-out diagnostics of `evaluate()` (online and target model), the mean minibatch
+        `train_loss` (NaN when not trained), `buffer_size` (states stored), `buffer_seen` (labelled states ever
+        added), `heldout_size`, `trained` and `target_updated` (0/1) and `target_age` (trained rounds since the
+        target's copy).
         """
         cfg = self.config
         self.rounds += 1
@@ -128,7 +177,7 @@ class SRPLAugmenter:
             total = 0.0
             for _ in range(cfg.updates_per_epoch):
                 obs, bins = self.buffer.sample(cfg.batch_size, self._rng)
-                loss = self.model.nll_loss(torch.from_numpy(obs).to(self.device),
+                loss = self.model.nll_loss(torch.from_numpy(self.s2c_inputs(obs)).to(self.device),
                                            torch.from_numpy(bins).to(self.device))
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -136,34 +185,44 @@ class SRPLAugmenter:
                 total += float(loss.detach())
             train_loss = total / cfg.updates_per_epoch
             self.trained_rounds += 1
-            if self.trained_rounds % cfg.target_update_period == 0:
+            if (self.trained_rounds - 1) % cfg.target_update_period == 0:
                 self._sync_target()
                 target_updated = True
         out = self.evaluate()
-        out.update(train_loss=train_loss, buffer_size=float(len(self.buffer)), heldout_size=float(len(self.heldout)),
-                   trained=float(trained), target_updated=float(target_updated))
+        seen = getattr(self.buffer, "seen", None)
+        out.update(train_loss=train_loss, buffer_size=float(len(self.buffer)),
+                   buffer_seen=float(seen.sum()) if seen is not None else float(len(self.buffer)),
+                   heldout_size=float(len(self.heldout)), trained=float(trained),
+                   target_updated=float(target_updated), target_age=float(self.trained_rounds - self.target_round))
         return out
 
-    def evaluate(self) -> dict[str, float]:
-        """Held-out NLL, top-1 accuracy, ECE of the online model, and the accuracy of always guessing the
-        most frequent held-out bin (the bar a useful model must clear)."""
-        nan = float("nan")
-        if len(self.heldout) == 0:
-            return {"loss": nan, "accuracy": nan, "ece": nan, "majority_accuracy": nan}
-        obs, bins = self.heldout.arrays()
-        self.model.eval()
+    def _heldout_log_probs(self, model: torch.nn.Module, obs: np.ndarray) -> np.ndarray:
+        model.eval()
         chunks = []
         with torch.no_grad():
             for i in range(0, obs.shape[0], _EVAL_CHUNK):
                 x = torch.from_numpy(obs[i:i + _EVAL_CHUNK]).to(self.device)
-                chunks.append(torch.log_softmax(self.model(x), dim=-1).cpu().numpy())
-        log_p = np.concatenate(chunks).astype(np.float64)
-        p = np.exp(log_p)
+                chunks.append(torch.log_softmax(model(x), dim=-1).cpu().numpy())
+        return np.concatenate(chunks).astype(np.float64)
+
+    def evaluate(self) -> dict[str, float]:
+        """Held-out NLL, top-1 accuracy and ECE of the online model (`loss`, `accuracy`, `ece`) and of the target
+        the policy sees (`target_loss`, `target_accuracy`, `target_ece`), and the accuracy of always guessing the
+        most frequent held-out bin (`majority_accuracy`: the bar a useful model must clear)."""
+        keys = ("loss", "accuracy", "ece", "target_loss", "target_accuracy", "target_ece", "majority_accuracy")
+        if len(self.heldout) == 0:
+            return {k: float("nan") for k in keys}
+        raw, bins = self.heldout.arrays()
+        obs = self.s2c_inputs(raw)
         counts = np.bincount(bins, minlength=self.extra_dim)
-        return {"loss": float(-np.mean(log_p[np.arange(bins.size), bins])),
-                "accuracy": top1_accuracy(p, bins),
-                "ece": expected_calibration_error(p, bins),
-                "majority_accuracy": float(counts.max() / bins.size)}
+        out = {"majority_accuracy": float(counts.max() / bins.size)}
+        for prefix, model in (("", self.model), ("target_", self.target)):
+            log_p = self._heldout_log_probs(model, obs)
+            p = np.exp(log_p)
+            out.update({f"{prefix}loss": float(-np.mean(log_p[np.arange(bins.size), bins])),
+                        f"{prefix}accuracy": top1_accuracy(p, bins),
+                        f"{prefix}ece": expected_calibration_error(p, bins)})
+        return {k: out[k] for k in keys}
 
     def state_dict(self, include_buffers: bool = True) -> dict:
         """Plain tensors/ints/strings (loads with torch.load(weights_only=True)); with buffers it resumes
@@ -172,34 +231,37 @@ class SRPLAugmenter:
                  "config": json.dumps(dataclasses.asdict(self.config)),
                  "model": self.model.state_dict(), "target": self.target.state_dict(),
                  "optimizer": self.optimizer.state_dict(), "rounds": self.rounds,
-                 "trained_rounds": self.trained_rounds, "episodes_added": self.episodes_added,
-                 "rng": json.dumps(self._rng.bit_generator.state)}
+                 "trained_rounds": self.trained_rounds, "target_round": self.target_round,
+                 "episodes_added": self.episodes_added, "rng": json.dumps(self._rng.bit_generator.state)}
         if include_buffers:
             state["buffer"] = self.buffer.state_dict()
             state["heldout"] = self.heldout.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore from `state_dict()`; buffers are restored when present, else left empty."""
-        if state.get("version") != STATE_VERSION:
-            raise ValueError(f"SRPLAugmenter.load_state_dict: version {state.get('version')!r} "
-                             f"is not {STATE_VERSION}")
+        """Restore from `state_dict()`; buffers are restored when present, else left empty. A version-1 state
+        (raw p, raw S2C input, FIFO buffer) switches this augmenter's config to what that run did."""
+        version = state.get("version")
+        if version not in (1, STATE_VERSION):
+            raise ValueError(f"SRPLAugmenter.load_state_dict: version {version!r} is not {STATE_VERSION}")
         if int(state["obs_dim"]) != self.obs_dim:
             raise ValueError(f"SRPLAugmenter.load_state_dict: obs_dim {state['obs_dim']} does not match "
                              f"{self.obs_dim}")
-        saved = S2CConfig(**json.loads(state["config"]))
+        saved = _config_from_json(state["config"], legacy=version == 1)
         if (saved.n_bins, saved.hidden) != (self.config.n_bins, self.config.hidden):
             raise ValueError(f"SRPLAugmenter.load_state_dict: saved model has {saved.n_bins} bins and hidden "
                              f"{saved.hidden}, this one {self.config.n_bins} and {self.config.hidden}")
+        if version == 1:
+            self.config = dataclasses.replace(self.config, **_LEGACY)
         self.model.load_state_dict(state["model"])
         self.target.load_state_dict(state["target"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.rounds = int(state["rounds"])
         self.trained_rounds = int(state["trained_rounds"])
+        self.target_round = int(state.get("target_round", 0))
         self.episodes_added = int(state["episodes_added"])
         self._rng.bit_generator.state = json.loads(state["rng"])
-        self.buffer = LabelBuffer(self.config.buffer_size, self.obs_dim)
-        self.heldout = LabelBuffer(self.config.heldout_size, self.obs_dim)
+        self._new_buffers()
         if "buffer" in state:
             self.buffer.load_state_dict(state["buffer"])
         if "heldout" in state:
@@ -210,7 +272,15 @@ class SRPLAugmenter:
     @classmethod
     def from_state_dict(cls, state: dict, device: str = "cpu") -> SRPLAugmenter:
         """Rebuild an augmenter (config, seed, obs_dim from the checkpoint) for evaluation or resuming."""
-        config = S2CConfig(**json.loads(state["config"]))
+        config = _config_from_json(state["config"], legacy=state.get("version") == 1)
         aug = cls(int(state["obs_dim"]), config, int(state["seed"]), device)
         aug.load_state_dict(state)
         return aug
+
+
+def _config_from_json(text: str, legacy: bool) -> S2CConfig:
+    d = json.loads(text)
+    if legacy:
+        d = {**d, **_LEGACY}
+    d["hidden"] = tuple(d["hidden"])
+    return S2CConfig(**d)

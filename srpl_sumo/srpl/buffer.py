@@ -1,6 +1,8 @@
-"""FIFO ring buffer of labelled states: the S2C model learns from the recent history of episodes."""
+"""Stores of labelled states for the S2C model: the run's whole history (per-bin reservoirs) or a FIFO window."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import torch
@@ -73,3 +75,96 @@ class LabelBuffer:
         else:  # another capacity: keep the newest entries, in age order
             order = (nxt + np.arange(n)) % max(n, 1)
             self.add(obs[order], bins[order])
+
+
+class HistoryBuffer:
+    """The run's safety history in bounded memory: one reservoir of float16 states per steps-to-cost bin.
+
+    Every state labelled with bin b enters b's reservoir (Vitter's algorithm R): while a bin has seen at most
+    `bin_capacity` states it keeps all of them, after that a uniform sample of all it has seen, old and new
+    alike. Near-violation bins are rare, so they keep (nearly) everything; the far bin, which dominates once the
+    policy is safe, is thinned. `sample` draws a bin with probability seen_b / seen (the label frequencies of
+    the whole history), then a state uniformly inside it: in expectation the minibatches of a buffer that kept
+    every state. Storage grows on demand up to n_bins * bin_capacity * obs_dim * 2 bytes.
+    """
+
+    def __init__(self, bin_capacity: int, obs_dim: int, n_bins: int, seed: int = 0) -> None:
+        if bin_capacity < 1 or obs_dim < 1 or n_bins < 1:
+            raise ValueError(f"HistoryBuffer: bin_capacity, obs_dim and n_bins must be >= 1, got {bin_capacity}, "
+                             f"{obs_dim}, {n_bins}")
+        self.bin_capacity, self.obs_dim, self.n_bins = int(bin_capacity), int(obs_dim), int(n_bins)
+        self._obs = [np.zeros((0, self.obs_dim), dtype=np.float16) for _ in range(self.n_bins)]
+        self._stored = np.zeros(self.n_bins, dtype=np.int64)
+        self.seen = np.zeros(self.n_bins, dtype=np.int64)
+        """States ever labelled with each bin (stored or not)."""
+        self._rng = np.random.default_rng([int(seed), 0x5EE])
+
+    def __len__(self) -> int:
+        return int(self._stored.sum())
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the state arrays (allocated, including room to grow)."""
+        return int(sum(a.nbytes for a in self._obs))
+
+    def _room(self, b: int, size: int) -> None:
+        have = self._obs[b]
+        if have.shape[0] >= size:
+            return
+        grown = np.zeros((min(self.bin_capacity, max(size, 2 * have.shape[0], 256)), self.obs_dim), np.float16)
+        grown[:self._stored[b]] = have[:self._stored[b]]
+        self._obs[b] = grown
+
+    def add(self, obs: np.ndarray, bins: np.ndarray) -> None:
+        obs = np.asarray(obs, dtype=np.float32)
+        bins = np.asarray(bins, dtype=np.int64)
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim or bins.shape != (obs.shape[0],):
+            raise ValueError(f"HistoryBuffer.add: expected obs (N, {self.obs_dim}) and bins (N,), "
+                             f"got {obs.shape} and {bins.shape}")
+        if bins.size and (bins.min() < 0 or bins.max() >= self.n_bins):
+            raise ValueError(f"HistoryBuffer.add: bins must lie in [0, {self.n_bins}), got {bins.min()}..{bins.max()}")
+        cap = self.bin_capacity
+        for b in np.unique(bins):
+            rows = obs[bins == b]
+            k = self.seen[b] + np.arange(rows.shape[0])  # index of each state among all of bin b's
+            slot = np.where(k < cap, k, -1)
+            over = k >= cap
+            if over.any():  # algorithm R: the k-th state replaces a random slot with probability cap / (k + 1)
+                r = self._rng.integers(0, k[over] + 1)
+                slot[over] = np.where(r < cap, r, -1)
+            self._room(b, int(min(cap, self.seen[b] + rows.shape[0])))
+            keep = slot >= 0
+            self._obs[b][slot[keep]] = rows[keep]  # repeated slots: the later state wins, as in the sequential form
+            self.seen[b] += rows.shape[0]
+            self._stored[b] = min(cap, self.seen[b])
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """(obs float32 (B, obs_dim), bins (B,)): bins drawn by their history frequency, states uniformly within."""
+        total = self.seen.sum()
+        if total == 0:
+            raise ValueError("HistoryBuffer.sample: buffer is empty")
+        bins = rng.choice(self.n_bins, size=batch_size, p=self.seen / total)
+        pos = np.floor(rng.random(batch_size) * self._stored[bins]).astype(np.int64)
+        obs = np.empty((batch_size, self.obs_dim), dtype=np.float32)
+        for b in np.unique(bins):
+            sel = bins == b
+            obs[sel] = self._obs[b][pos[sel]]
+        return obs, bins.astype(np.int64)
+
+    def state_dict(self) -> dict:
+        """Stored states per bin (float16), seen counts and the reservoir generator: resumes exactly."""
+        return {"kind": "history", "obs": [torch.from_numpy(self._obs[b][:self._stored[b]].copy())
+                                           for b in range(self.n_bins)],
+                "seen": torch.from_numpy(self.seen.copy()), "rng": json.dumps(self._rng.bit_generator.state)}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get("kind") != "history" or len(state["obs"]) != self.n_bins:
+            raise ValueError(f"HistoryBuffer.load_state_dict: expected a history buffer of {self.n_bins} bins")
+        self.seen = state["seen"].cpu().numpy().astype(np.int64).copy()
+        for b, t in enumerate(state["obs"]):
+            rows = t.cpu().numpy().astype(np.float16)[:self.bin_capacity]
+            if rows.ndim != 2 or rows.shape[1] != self.obs_dim:
+                raise ValueError(f"HistoryBuffer.load_state_dict: bin {b} holds shape {tuple(rows.shape)}")
+            self._obs[b] = rows.copy() if rows.shape[0] else np.zeros((0, self.obs_dim), np.float16)
+            self._stored[b] = rows.shape[0]
+        self._rng.bit_generator.state = json.loads(state["rng"])

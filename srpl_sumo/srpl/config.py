@@ -6,6 +6,9 @@ import math
 from dataclasses import dataclass
 
 TRUNCATION_MODES = ("safe", "mask")
+BUFFER_KINDS = ("history", "fifo")
+P_INPUTS = ("log", "raw")
+S2C_INPUTS = ("normalized", "raw")
 
 
 def _positive_int(name: str, value: object) -> None:
@@ -27,12 +30,25 @@ class S2CConfig:
     """Adam learning rate of the S2C model."""
     batch_size: int = 256
     """Minibatch size of one S2C gradient step, drawn uniformly from the buffer."""
+    buffer: str = "history"
+    """Training buffer: "history" = the run's whole safety history (study: "the entire history of safety-relevant
+    experiences"), one float16 reservoir per bin, sampled by each bin's share of all states ever seen (see
+    `HistoryBuffer`); "fifo" = the newest `buffer_size` states in float32 (this project's first scheme)."""
+    bin_capacity: int = 20_000
+    """States kept per bin by the "history" buffer; below it every state of the run is kept."""
     buffer_size: int = 100_000
-    """Capacity of the FIFO buffer of labelled states (oldest dropped first)."""
+    """Capacity of the "fifo" buffer (oldest dropped first)."""
     updates_per_epoch: int = 100
     """Gradient steps per `update()` call, i.e. per training epoch of the learner."""
     target_update_period: int = 5
-    """Copy the online S2C model into the target every this many training rounds; the policy sees the target."""
+    """Copy the online S2C model into the target on the first trained round, then every this many trained rounds
+    (the study: "periodically"); the policy sees the target."""
+    p_input: str = "log"
+    """How the target's distribution p enters actor and critics: "log" = clip(log p, -10, 0) / 5 + 1, in [-1, 1]
+    (a confident model's small probabilities stay distinguishable); "raw" = p itself (the study's [s, p])."""
+    s2c_input: str = "normalized"
+    """What the S2C model reads: "normalized" = the very array the policy reads, the observation after the
+    learner's normaliser (noise reaches both alike); "raw" = the env's observation."""
     truncation: str = "safe"
     """Labels of truncated episodes: "safe" = no violation beyond the end (Algorithm 1 as written, as a
     reproduction did); "mask" = drop states whose label the observed steps cannot determine."""
@@ -44,7 +60,7 @@ class S2CConfig:
     """Capacity of the FIFO held-out buffer used for the loss/accuracy/ECE diagnostics."""
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "bin_size", "batch_size", "buffer_size", "updates_per_epoch",
+        for name in ("horizon", "bin_size", "batch_size", "buffer_size", "bin_capacity", "updates_per_epoch",
                      "target_update_period", "min_buffer_size", "heldout_size"):
             _positive_int(name, getattr(self, name))
         if self.bin_size > self.horizon:
@@ -58,9 +74,12 @@ class S2CConfig:
         if not isinstance(self.lr, (int, float)) or isinstance(self.lr, bool) or not math.isfinite(self.lr) \
                 or self.lr <= 0:
             raise ValueError(f"S2CConfig.lr: must be a finite float > 0, got {self.lr!r}")
+        for name, allowed in (("buffer", BUFFER_KINDS), ("p_input", P_INPUTS), ("s2c_input", S2C_INPUTS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"S2CConfig.{name}: must be one of {allowed}, got {getattr(self, name)!r}")
         if self.truncation not in TRUNCATION_MODES:
             raise ValueError(f"S2CConfig.truncation: must be one of {TRUNCATION_MODES}, got {self.truncation!r}")
-        if self.min_buffer_size > self.buffer_size:
+        if self.buffer == "fifo" and self.min_buffer_size > self.buffer_size:
             raise ValueError(f"S2CConfig.min_buffer_size: must be <= buffer_size ({self.buffer_size}), "
                              f"got {self.min_buffer_size}")
 

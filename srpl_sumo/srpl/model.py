@@ -45,8 +45,18 @@ class S2CModel(nn.Module):
                 for m in self.net if isinstance(m, nn.Linear)]
 
 
-def numpy_probs(weights: list[tuple[np.ndarray, np.ndarray]], obs: np.ndarray) -> np.ndarray:
-    """Softmax output of the MLP given by `weights`; a few rows run ~3x faster than eager torch."""
+LOG_P_FLOOR = -10.0
+"""log-probabilities below this are clipped before scaling (p < 4.5e-5 carries no further information)."""
+
+
+def scale_log_probs(log_p: np.ndarray | torch.Tensor) -> np.ndarray | torch.Tensor:
+    """The "log" p input: clip(log p, -10, 0) / 5 + 1 maps p = 1 -> 1, p = e^-5 -> 0, p <= e^-10 -> -1."""
+    return log_p.clip(LOG_P_FLOOR, 0.0) / (-LOG_P_FLOOR / 2) + 1.0
+
+
+def numpy_probs(weights: list[tuple[np.ndarray, np.ndarray]], obs: np.ndarray, log: bool = False) -> np.ndarray:
+    """Softmax (or, with `log`, log-softmax) output of the MLP given by `weights`; a few rows run ~3x faster than
+    eager torch."""
     h = np.asarray(obs, dtype=np.float32)
     last = len(weights) - 1
     for i, (w_t, b) in enumerate(weights):
@@ -55,16 +65,30 @@ def numpy_probs(weights: list[tuple[np.ndarray, np.ndarray]], obs: np.ndarray) -
         if i < last:
             np.maximum(h, 0.0, out=h)
     h -= h.max(axis=-1, keepdims=True)
+    if log:
+        h -= np.log(np.exp(h).sum(axis=-1, keepdims=True))
+        return h
     np.exp(h, out=h)
     h /= h.sum(axis=-1, keepdims=True)
     return h
 
 
-class TargetProbs:
-    """A frozen S2C model as a picklable numpy function raw (B, obs_dim) -> (B, n_bins), for rollout workers."""
+def numpy_features(weights: list[tuple[np.ndarray, np.ndarray]], obs: np.ndarray, p_input: str) -> np.ndarray:
+    """What the policy gets from the S2C model for `obs`: p ("raw") or the scaled log-probabilities ("log")."""
+    if p_input == "log":
+        return scale_log_probs(numpy_probs(weights, obs, log=True)).astype(np.float32, copy=False)
+    return numpy_probs(weights, obs)
 
-    def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]]) -> None:
+
+class TargetProbs:
+    """A frozen S2C target as a picklable numpy function (B, obs_dim) -> (B, n_bins) of policy features, for the
+    rollout workers. `reads_normalized`: feed it the normalised observation (the policy's), else the raw one."""
+
+    def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], p_input: str = "raw",
+                 reads_normalized: bool = False) -> None:
         self.weights = weights
+        self.p_input = p_input
+        self.reads_normalized = reads_normalized
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return numpy_probs(self.weights, obs)
+        return numpy_features(self.weights, obs, self.p_input)

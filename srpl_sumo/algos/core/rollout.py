@@ -56,16 +56,18 @@ class Augmenter(Protocol):
 
 def policy_input(raw_obs: np.ndarray, normalizer: RunningNormalizer, augmenter: Augmenter | None,
                  device: str | torch.device) -> torch.Tensor:
-    """What actor and critics see: normalise(raw), then with SRPL [normalise(raw), S2C_target(raw)].
+    """What actor and critics see: normalise(raw), then with SRPL [normalise(raw), S2C features].
 
-    The S2C model sees the RAW observation (the env's is already in [0, 1]); its output is detached.
+    The S2C target reads normalise(raw), the very array the policy reads, when the augmenter's
+    `reads_normalized` is true (srpl_sumo.srpl's default), else the raw observation; its output is detached.
     """
     norm = torch.as_tensor(normalizer(raw_obs), dtype=torch.float32, device=device)
     if augmenter is None:
         return norm
-    raw = torch.as_tensor(np.asarray(raw_obs, dtype=np.float32), device=device)
+    s2c_obs = norm if getattr(augmenter, "reads_normalized", False) else \
+        torch.as_tensor(np.asarray(raw_obs, dtype=np.float32), device=device)
     with torch.no_grad():
-        p = augmenter.augment(raw)[..., raw.shape[-1]:]
+        p = augmenter.augment(s2c_obs)[..., s2c_obs.shape[-1]:]
     return torch.cat([norm, p.detach().to(norm.device, torch.float32)], -1)
 
 
@@ -74,6 +76,7 @@ class _AugmenterProbs:
 
     def __init__(self, augmenter: Augmenter) -> None:
         self.augmenter = augmenter
+        self.reads_normalized = bool(getattr(augmenter, "reads_normalized", False))
 
     def __call__(self, raw: np.ndarray) -> np.ndarray:
         x = torch.from_numpy(np.ascontiguousarray(raw, dtype=np.float32))
@@ -109,7 +112,8 @@ class RolloutPolicy:
         norm = self.normalizer(raw_obs)
         if self.s2c_probs is None:
             return norm
-        p = self.s2c_probs(np.asarray(raw_obs, dtype=np.float32))
+        reads_normalized = getattr(self.s2c_probs, "reads_normalized", False)
+        p = self.s2c_probs(norm if reads_normalized else np.asarray(raw_obs, dtype=np.float32))
         return np.concatenate([norm, np.asarray(p, dtype=np.float32)], -1)
 
     def sample(self, inp: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -291,10 +295,16 @@ class Collector:
             probs = aug.rollout_probs() if hasattr(aug, "rollout_probs") else _AugmenterProbs(aug)
         return RolloutPolicy(self.learner, self.normalizer, probs)
 
-    def collect(self, steps_per_env: int, seed: int) -> tuple[RolloutBuffer, EpochStats]:
-        """One epoch: env i resets with `seed + i` and collects `steps_per_env` steps."""
+    def collect(self, steps_per_env: int, seed: int, noise_seed: int | None = None) -> tuple[RolloutBuffer, EpochStats]:
+        """One epoch: env i resets with `seed + i` and collects `steps_per_env` steps.
+
+        The action noise comes from a generator seeded with `noise_seed` when given (the trainer: a function of
+        the run's seed and the epoch, so SRPL and baseline runs of one seed draw the same noise whatever their
+        updates consume), else from torch's global RNG.
+        """
         policy = self.rollout_policy()
-        noise = torch.randn((steps_per_env, self.n, self.act_low.shape[0]), dtype=torch.float32).numpy()
+        gen = torch.Generator().manual_seed(int(noise_seed)) if noise_seed is not None else None
+        noise = torch.randn((steps_per_env, self.n, self.act_low.shape[0]), dtype=torch.float32, generator=gen).numpy()
         jobs = [SegmentJob(policy, seed + i, np.ascontiguousarray(noise[:, i]), self.act_low, self.act_high,
                            self.env_id) for i in range(self.n)]
         restarts = self.workers.restarts

@@ -68,6 +68,46 @@ def make_learner(config: TrainConfig, obs_dim: int, act_dim: int) -> Learner:
                                    config.algo_config, config.critic_norm_coef, config.max_grad_norm, config.device)
 
 
+EXTRA_INIT_SEED_OFFSET = 0x5A17
+"""Seeds the generator of the SRPL-only first-layer columns (seed + this), apart from the global torch RNG."""
+ACTION_NOISE_SEED_OFFSET = 0xAC7
+"""The epoch's action noise comes from a generator seeded with epoch_seed + this (see `Collector.collect`)."""
+
+
+def make_paired_learner(config: TrainConfig, obs_dim: int, extra_dim: int, act_dim: int) -> Learner:
+    """A learner for [obs, extra] inputs whose initial weights are the baseline's (same seed) wherever they can be.
+
+    The baseline-shaped learner is built first from the global torch RNG, exactly as a run without SRPL builds
+    it (so the RNG is left in the same state too); the wider learner is built aside and takes every tensor from
+    it. Only the first layer of actor and critics differs in shape: its observation columns and its bias are the
+    baseline's, its `extra_dim` new columns are drawn from their own generator (seed + EXTRA_INIT_SEED_OFFSET),
+    uniform in +-1/sqrt(obs_dim), the scale of the baseline's columns. At initialisation the two agents differ
+    only by the extra columns' response to the S2C features.
+    """
+    base = make_learner(config, obs_dim, act_dim)
+    if extra_dim == 0:
+        return base
+    with torch.random.fork_rng(devices=[]):
+        wide = make_learner(config, obs_dim + extra_dim, act_dim)
+    gen = torch.Generator().manual_seed(config.seed + EXTRA_INIT_SEED_OFFSET)
+    bound = 1.0 / math.sqrt(obs_dim)
+    with torch.no_grad():
+        for name in ("actor", "reward_critic", "cost_critic"):
+            src, dst = dict(getattr(base, name).named_parameters()), dict(getattr(wide, name).named_parameters())
+            for key, p in dst.items():
+                q = src[key]
+                if p.shape == q.shape:
+                    p.copy_(q)
+                elif p.dim() == 2 and p.shape[0] == q.shape[0] and p.shape[1] == q.shape[1] + extra_dim:
+                    p[:, :obs_dim] = q
+                    extra = torch.rand((p.shape[0], extra_dim), generator=gen, dtype=torch.float32)
+                    p[:, obs_dim:] = ((2.0 * extra - 1.0) * bound).to(p.device, p.dtype)
+                else:
+                    raise ValueError(f"make_paired_learner: {name}.{key}: shapes {tuple(p.shape)} and "
+                                     f"{tuple(q.shape)} do not pair")
+    return wide
+
+
 def scenario_hash(env_kwargs: dict[str, Any]) -> str | None:
     """Hash of the scenario files the env was given (None for synthetic or non-driving envs)."""
     items = env_kwargs.get("scenarios")
@@ -170,8 +210,10 @@ class Trainer:
             raise ValueError("TrainConfig.srpl: an augmenter was given but srpl is False")
         self.augmenter = augmenter
         self.extra_dim = augmenter.extra_dim if augmenter is not None else 0
-        self.learner = make_learner(config, self.obs_dim + self.extra_dim, self.act_dim)
+        self.learner = make_paired_learner(config, self.obs_dim, self.extra_dim, self.act_dim)
         self.normalizer = RunningNormalizer(self.obs_dim) if config.obs_normalize else IdentityNormalizer(self.obs_dim)
+        if augmenter is not None and hasattr(augmenter, "attach_normalizer"):
+            augmenter.attach_normalizer(self.normalizer)
         self.collector = Collector(self.workers, self.learner, self.normalizer, augmenter, config.env_id,
                                    config.jc_window, config.gamma, config.lam, config.lam_c)
         self.epoch = 0
@@ -254,7 +296,8 @@ class Trainer:
                 steps = min(cfg.steps_per_epoch, cfg.total_steps - self.env_steps)
                 per_env = max(1, math.ceil(steps / n))
                 t0 = time.perf_counter()
-                buf, stats = self.collector.collect(per_env, seed=epoch_seed(cfg.seed, self.epoch))
+                buf, stats = self.collector.collect(per_env, seed=epoch_seed(cfg.seed, self.epoch),
+                                                    noise_seed=epoch_seed(cfg.seed, self.epoch) + ACTION_NOISE_SEED_OFFSET)
                 t1 = time.perf_counter()
                 s2c = self.augmenter.update() if self.augmenter is not None else {}
                 t2 = time.perf_counter()

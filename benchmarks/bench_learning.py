@@ -1,0 +1,337 @@
+"""Do agents learn here, and how fast: train agents for a budget and seeds, then drive train and held-out scenes.
+
+    python benchmarks/bench_learning.py [--agents ppo_lag s-ppo_lag] [--ablation] [--steps 1000000]
+        [--seeds 0 1 2] [--train PATH ...] [--heldout PATH ...] [--synthetic womd-like --train-count 200
+        --heldout-count 50] [--workers 2] [--out reports/bench_learning] [--no-eval]
+
+Agents: an algorithm name (`ppo_lag`), `s-<algo>` for SRPL with srpl_sumo.srpl's defaults, or
+`s-<algo>:<variant>` with a variant of VARIANTS (the S2C options of issue 17). `--ablation` trains the
+baseline, SRPL, and each variant, all with the same seeds (SRPL runs share the baseline's initial weights for
+the observation part and its action-noise draws: `make_paired_learner`).
+
+Every run is a train dir `OUT/runs/<agent>/seed<k>/` (config, progress.csv, checkpoints): rerunning resumes an
+unfinished run and skips finished ones and finished evaluations (`eval_<split>.csv`). Final policies drive
+every scene once, deterministically. Printed and written to OUT: the per-agent table (SR / OOR / Cost / RC,
+mean over seeds; std over seeds in brackets), the paired Wilcoxon test of each SRPL agent against its
+baseline over held-out scenes (srpl_sumo.evaluation.paired_wilcoxon, per-scene means over seeds), the S2C
+calibration per epoch (held-out accuracy of the target and online models vs the majority bin, and their
+ECE) and the plots `curves.png/pdf` (training SR, cost, return) and `s2c_calibration.png/pdf`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from srpl_sumo.algos.config import ALGO_CONFIGS, DRIVING_COST_LIMIT, TrainConfig  # noqa: E402
+from srpl_sumo.report.tables import render_frame_markdown as markdown  # noqa: E402
+from srpl_sumo.utils.io import atomic_write_text  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "scenarios"
+VARIANTS: dict[str, dict] = {
+    "raw_p": {"p_input": "raw"},
+    "fifo": {"buffer": "fifo"},
+    "raw_input": {"s2c_input": "raw"},
+    "legacy": {"buffer": "fifo", "p_input": "raw", "s2c_input": "raw"},
+}
+"""S2CConfig changes per named variant. raw_p = SRPL as the study describes it ([s, p], whole history);
+fifo = the 100k-state window; raw_input = S2C reads the raw observation; legacy = all three (this project's
+SRPL before issue 17, with the first target copy on the first trained round)."""
+ABLATION = ("raw_p", "fifo", "raw_input")
+METRICS = {"SR": "success", "OOR": "out_of_road", "Cost": "cost", "RC": "route_completion"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Agent:
+    algo: str
+    srpl: bool
+    variant: str = ""
+
+    @property
+    def slug(self) -> str:
+        return ("s-" if self.srpl else "") + self.algo + (f"-{self.variant}" if self.variant else "")
+
+    @property
+    def label(self) -> str:
+        base = TrainConfig(algo=self.algo, srpl=self.srpl).label
+        return base + (f" [{self.variant}]" if self.variant else "")
+
+
+def parse_agent(text: str) -> Agent:
+    name, _, variant = text.lower().partition(":")
+    srpl = name.startswith("s-")
+    algo = name[2:] if srpl else name
+    if algo not in ALGO_CONFIGS:
+        raise SystemExit(f"--agents: {text}: unknown algorithm {algo!r} (one of {sorted(ALGO_CONFIGS)})")
+    if variant and (not srpl or variant not in VARIANTS):
+        raise SystemExit(f"--agents: {text}: variants ({sorted(VARIANTS)}) apply to SRPL agents (s-ALGO:VARIANT)")
+    return Agent(algo, srpl, variant)
+
+
+def scene_sets(args: argparse.Namespace) -> tuple[dict, list, list, str]:
+    """(env_kwargs of training, training scenes, held-out scenes, description) for evaluation."""
+    if args.synthetic:
+        from srpl_sumo.scenario.synthetic import generate_set
+
+        env = {"synthetic": args.synthetic, "synthetic_count": args.train_count, "synthetic_seed": 0}
+        return (env, generate_set(args.synthetic, args.train_count, 0),
+                generate_set(args.synthetic, args.heldout_count, 1),
+                f"synthetic {args.synthetic}: {args.train_count} train (seed 0) / {args.heldout_count} held out (seed 1)")
+    train = [str(p) for p in args.train]
+    for p in args.train + args.heldout:
+        if not Path(p).exists():
+            raise SystemExit(f"{p}: scenes: not found")
+    return {"scenarios": train}, train, [str(p) for p in args.heldout], \
+        f"train {', '.join(map(str, args.train))}; held out {', '.join(map(str, args.heldout)) or '-'}"
+
+
+def make_config(agent: Agent, seed: int, env_kwargs: dict, args: argparse.Namespace) -> TrainConfig:
+    s2c = None
+    if agent.srpl:
+        from srpl_sumo.srpl import S2CConfig
+
+        s2c = S2CConfig(**VARIANTS.get(agent.variant, {}))
+    return TrainConfig(algo=agent.algo, env_kwargs={**env_kwargs, "traffic": args.traffic}, total_steps=args.steps,
+                       steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, seed=seed,
+                       cost_limit=args.cost_limit, srpl=agent.srpl, s2c=s2c, torch_threads=args.torch_threads,
+                       hidden_sizes=tuple(args.hidden))
+
+
+def _eta(done: int, total: int, started: float, done_at_start: int) -> str:
+    rate = (done - done_at_start) / max(time.perf_counter() - started, 1e-9)
+    if rate <= 0:
+        return "ETA unknown"
+    return f"{rate:.0f} steps/s this session, ETA {(total - done) / rate / 60:.1f} min"
+
+
+def train_all(runs: list[tuple[Agent, int, TrainConfig, Path]]) -> None:
+    from srpl_sumo.algos.core.trainer import load_checkpoint, train
+
+    def steps_done(run_dir: Path) -> int:
+        if (run_dir / "final.pt").exists():
+            return int(load_checkpoint(run_dir / "final.pt")["env_steps"])
+        if (run_dir / "checkpoints" / "last.pt").exists():
+            return int(load_checkpoint(run_dir / "checkpoints" / "last.pt")["env_steps"])
+        return 0
+
+    total = sum(cfg.total_steps for _, _, cfg, _ in runs)
+    done = sum(min(steps_done(d), cfg.total_steps) for _, _, cfg, d in runs)
+    start, done0 = time.perf_counter(), done
+    for i, (agent, seed, cfg, run_dir) in enumerate(runs):
+        have = steps_done(run_dir)
+        if (run_dir / "final.pt").exists() and have >= cfg.total_steps:
+            print(f"[{i + 1}/{len(runs)}] {agent.label} seed {seed}: finished, skipped")
+            continue
+        print(f"[{i + 1}/{len(runs)}] {agent.label} seed {seed}: training {have} -> {cfg.total_steps} steps "
+              f"({done}/{total} overall; {_eta(done, total, start, done0)})", flush=True)
+        train(cfg, run_dir, progress=True)
+        done += cfg.total_steps - min(have, cfg.total_steps)
+    print(f"training: {done}/{total} steps; {_eta(done, total, start, done0)}", flush=True)
+
+
+def evaluate_all(runs: list, splits: dict[str, list], traffic: str) -> dict[tuple[str, int, str], pd.DataFrame]:
+    from srpl_sumo.algos import load_policy
+    from srpl_sumo.evaluation import evaluate_policy
+
+    out = {}
+    for agent, seed, _, run_dir in runs:
+        policy = None
+        for split, scenes in splits.items():
+            if not scenes:
+                continue
+            path = run_dir / f"eval_{split}.csv"
+            if not path.exists():
+                policy = policy or load_policy(run_dir)
+                print(f"evaluate {agent.label} seed {seed} on {split} ({len(scenes)} scene sources)", flush=True)
+                df = evaluate_policy(policy, scenes, traffic=traffic, episodes=None, seed=seed, progress=True)
+                atomic_write_text(path, df.to_csv(index=False))
+            out[(agent.slug, seed, split)] = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    return out
+
+
+def results_table(agents: list[Agent], seeds: list[int], evals: dict, splits: list[str]) -> pd.DataFrame:
+    rows = []
+    for agent in agents:
+        row: dict = {"agent": agent.label}
+        for split in splits:
+            per_seed = [evals[(agent.slug, s, split)] for s in seeds if (agent.slug, s, split) in evals]
+            for short, col in METRICS.items():
+                vals = [float(pd.to_numeric(df[col], errors="coerce").mean()) for df in per_seed]
+                if vals:
+                    sd = f" ({np.std(vals):.2f})" if len(vals) > 1 else ""
+                    row[f"{split} {short}"] = f"{np.mean(vals):.2f}{sd}"
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("agent")
+
+
+def wilcoxon_table(agents: list[Agent], seeds: list[int], evals: dict, split: str) -> pd.DataFrame:
+    """Each SRPL agent vs its baseline: per-scene means over seeds, paired over the scenes both drove."""
+    from srpl_sumo.evaluation import paired_wilcoxon
+
+    def per_scene(agent: Agent, col: str) -> pd.Series:
+        frames = [evals[(agent.slug, s, split)] for s in seeds if (agent.slug, s, split) in evals]
+        if not frames:
+            return pd.Series(dtype=float)
+        df = pd.concat(frames)
+        return pd.to_numeric(df[col], errors="coerce").groupby(df["scenario_id"]).mean().dropna()
+
+    rows = []
+    for agent in (a for a in agents if a.srpl):
+        base = Agent(agent.algo, False)
+        if base not in agents:
+            continue
+        row: dict = {"SRPL agent": agent.label, "vs": base.label}
+        for short, col in (("SR", "success"), ("Cost", "cost"), ("OOR", "out_of_road")):
+            x, y = per_scene(agent, col), per_scene(base, col)
+            common = x.index.intersection(y.index)
+            row["n"] = len(common)
+            if len(common) == 0:
+                continue
+            w = paired_wilcoxon(x[common].to_numpy(), y[common].to_numpy())
+            row[f"{short} diff"] = f"{float((x[common] - y[common]).mean()):+.3f}"
+            row[f"{short} p"] = "n/a" if math.isnan(w.p_value) else f"{w.p_value:.3f}"
+            row[f"{short} r"] = "n/a" if math.isnan(w.r) else f"{w.r:.2f}"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd.DataFrame:
+    """Per SRPL agent and epoch, mean over seeds: held-out accuracy of target/online vs majority, and ECE."""
+    cols = ["s2c/target_accuracy", "s2c/accuracy", "s2c/majority_accuracy", "s2c/target_ece", "s2c/ece"]
+    frames = []
+    for agent in (a for a in agents if a.srpl):
+        per_seed = []
+        for s in seeds:
+            path = run_dirs[(agent.slug, s)] / "progress.csv"
+            if path.exists():
+                df = pd.read_csv(path)
+                per_seed.append(df[["epoch", "env_steps"] + [c for c in cols if c in df]])
+        if per_seed:
+            mean = pd.concat(per_seed).groupby("epoch").mean().reset_index()
+            mean.insert(0, "agent", agent.label)
+            frames.append(mean)
+    if not frames:
+        return pd.DataFrame()
+    out = pd.concat(frames).rename(columns=lambda c: c.replace("s2c/", ""))
+    out["env_steps"] = out["env_steps"].astype(int)
+    return out
+
+
+def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.DataFrame, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srpl_sumo.report.plots import save_figure
+
+    panels = (("charts/episode_success", "training SR"), ("costs/episode_cost", "episode cost"),
+              ("charts/episode_return", "episode return"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    for agent in agents:
+        frames = [pd.read_csv(run_dirs[(agent.slug, s)] / "progress.csv") for s in seeds
+                  if (run_dirs[(agent.slug, s)] / "progress.csv").exists()]
+        if not frames:
+            continue
+        mean = pd.concat(frames).groupby("env_steps").mean(numeric_only=True)
+        for ax, (col, name) in zip(axes[0], panels):
+            if col in mean:
+                ax.plot(mean.index, mean[col].rolling(3, min_periods=1).mean(), label=agent.label)
+                ax.set_title(name)
+                ax.set_xlabel("environment steps")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    paths = save_figure(fig, out / "curves")
+    if len(calib):
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), squeeze=False)
+        for label, df in calib.groupby("agent", sort=False):
+            line, = axes[0, 0].plot(df["env_steps"], df["target_accuracy"], label=f"{label} target")
+            axes[0, 0].plot(df["env_steps"], df["majority_accuracy"], ls=":", color=line.get_color(),
+                            label=f"{label} majority bin")
+            axes[0, 1].plot(df["env_steps"], df["target_ece"], color=line.get_color(), label=f"{label} target")
+            axes[0, 1].plot(df["env_steps"], df["ece"], ls="--", color=line.get_color(), label=f"{label} online")
+        axes[0, 0].set_title("S2C held-out top-1 accuracy")
+        axes[0, 1].set_title("S2C held-out ECE")
+        for ax in axes[0]:
+            ax.set_xlabel("environment steps")
+            ax.legend(fontsize=6)
+        fig.tight_layout()
+        paths += save_figure(fig, out / "s2c_calibration")
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--agents", nargs="+", default=["ppo_lag", "s-ppo_lag"])
+    p.add_argument("--ablation", action="store_true", help="baseline, SRPL and each variant of " + ", ".join(ABLATION))
+    p.add_argument("--steps", type=int, default=1_000_000)
+    p.add_argument("--steps-per-epoch", type=int, default=20_000)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--train", type=Path, nargs="+", default=[SHARED / "womd_gpudrive", SHARED / "womd_scenarionet"])
+    p.add_argument("--heldout", type=Path, nargs="*", default=[SHARED / "nuscenes_scenarionet"],
+                   help="held-out scenes (default: the nuScenes files, a cross-dataset set; pass unseen WOMD files)")
+    p.add_argument("--synthetic", metavar="FLAVOUR", help="synthetic scenes instead of --train/--heldout")
+    p.add_argument("--train-count", type=int, default=200)
+    p.add_argument("--heldout-count", type=int, default=50)
+    p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--torch-threads", type=int, default=1)
+    p.add_argument("--cost-limit", type=float, default=DRIVING_COST_LIMIT)
+    p.add_argument("--hidden", type=int, nargs="+", default=[512, 256, 128])
+    p.add_argument("--out", type=Path, default=Path("reports/bench_learning"))
+    p.add_argument("--no-eval", action="store_true", help="train only (and report the S2C calibration)")
+    args = p.parse_args(argv)
+
+    agents = [parse_agent(a) for a in args.agents]
+    if args.ablation:
+        agents = [Agent("ppo_lag", False), Agent("ppo_lag", True)] + [Agent("ppo_lag", True, v) for v in ABLATION]
+    agents = list(dict.fromkeys(agents))
+    env_kwargs, train_scenes, heldout_scenes, described = scene_sets(args)
+    runs, run_dirs = [], {}
+    for seed in args.seeds:  # seed-major: a partial session still yields paired comparisons
+        for agent in agents:
+            run_dir = args.out / "runs" / agent.slug / f"seed{seed}"
+            runs.append((agent, seed, make_config(agent, seed, env_kwargs, args), run_dir))
+            run_dirs[(agent.slug, seed)] = run_dir
+    print(f"bench_learning: {len(agents)} agents x {len(args.seeds)} seeds x {args.steps} steps; {described}")
+    train_all(runs)
+    report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers\n"]
+    if not args.no_eval:
+        splits = {"train": train_scenes, "heldout": heldout_scenes}
+        evals = evaluate_all(runs, splits, args.traffic)
+        table = results_table(agents, args.seeds, evals, [s for s, v in splits.items() if v])
+        report.append("## Final deterministic policies (mean over seeds, std over seeds)\n\n" + markdown(table))
+        if heldout_scenes:
+            wil = wilcoxon_table(agents, args.seeds, evals, "heldout")
+            if len(wil):
+                report.append("## Paired Wilcoxon, SRPL vs baseline, held-out per-scene means\n\n"
+                              + markdown(wil))
+    calib = s2c_calibration(agents, args.seeds, run_dirs)
+    if len(calib):
+        above = (calib["target_accuracy"] > calib["majority_accuracy"]).groupby(calib["agent"]).agg(["sum", "count"])
+        report.append("## S2C held-out calibration per epoch (target = the model the policy sees)\n\n"
+                      + markdown(calib, ".3f")
+                      + "\n\nepochs with target accuracy above the majority bin: "
+                      + ", ".join(f"{a}: {int(r['sum'])}/{int(r['count'])}" for a, r in above.iterrows()))
+    text = "\n\n".join(report) + "\n"
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out / "report.md", text)
+    if len(calib):
+        atomic_write_text(args.out / "s2c_calibration.csv", calib.to_csv(index=False))
+    plots = plot_all(agents, args.seeds, run_dirs, calib, args.out)
+    print(text)
+    print("wrote", args.out / "report.md", *plots)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
