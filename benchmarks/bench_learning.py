@@ -206,7 +206,8 @@ def wilcoxon_table(agents: list[Agent], seeds: list[int], evals: dict, split: st
 
 def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd.DataFrame:
     """Per SRPL agent and epoch, mean over seeds: held-out accuracy of target/online vs majority, and ECE."""
-    cols = ["s2c/target_accuracy", "s2c/accuracy", "s2c/majority_accuracy", "s2c/target_ece", "s2c/ece"]
+    cols = ["s2c/target_accuracy", "s2c/accuracy", "s2c/majority_accuracy", "s2c/target_ece", "s2c/ece",
+            "s2c/target_loss", "s2c/loss", "s2c/prior_loss"]
     frames = []
     for agent in (a for a in agents if a.srpl):
         per_seed = []

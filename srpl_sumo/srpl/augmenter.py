@@ -208,14 +208,17 @@ class SRPLAugmenter:
     def evaluate(self) -> dict[str, float]:
         """Held-out NLL, top-1 accuracy and ECE of the online model (`loss`, `accuracy`, `ece`) and of the target
         the policy sees (`target_loss`, `target_accuracy`, `target_ece`), and the accuracy of always guessing the
-        most frequent held-out bin (`majority_accuracy`: the bar a useful model must clear)."""
-        keys = ("loss", "accuracy", "ece", "target_loss", "target_accuracy", "target_ece", "majority_accuracy")
+        most frequent held-out bin (`majority_accuracy`: the bar a useful model must clear), with its NLL
+        counterpart `prior_loss`: the held-out labels' NLL under their own frequencies (the label entropy)."""
+        keys = ("loss", "accuracy", "ece", "target_loss", "target_accuracy", "target_ece", "majority_accuracy",
+                "prior_loss")
         if len(self.heldout) == 0:
             return {k: float("nan") for k in keys}
         raw, bins = self.heldout.arrays()
         obs = self.s2c_inputs(raw)
         counts = np.bincount(bins, minlength=self.extra_dim)
-        out = {"majority_accuracy": float(counts.max() / bins.size)}
+        freq = counts[counts > 0] / bins.size
+        out = {"majority_accuracy": float(counts.max() / bins.size), "prior_loss": float(-np.sum(freq * np.log(freq)))}
         for prefix, model in (("", self.model), ("target_", self.target)):
             log_p = self._heldout_log_probs(model, obs)
             p = np.exp(log_p)

@@ -255,6 +255,9 @@ def test_srpl_in_worker_processes_matches_in_process_inputs(tmp_path):
         with torch.no_grad():
             ref = trainer.augmenter.augment(raw)[:, 3:]
         np.testing.assert_allclose(trainer.augmenter.rollout_probs()(raw.numpy()), ref.numpy(), rtol=1e-5, atol=1e-6)
-        np.testing.assert_allclose(buf.obs[..., 3:].sum(-1), 1.0, rtol=1e-5)
+        stored = torch.from_numpy(np.ascontiguousarray(buf.obs.reshape(-1, buf.obs.shape[-1])))
+        with torch.no_grad():  # the S2C reads the stored (normalised) observation part, the policy's own input
+            feats = trainer.augmenter.features(stored[:, :3])
+        np.testing.assert_allclose(stored[:, 3:].numpy(), feats.numpy(), rtol=1e-5, atol=1e-5)
     finally:
         trainer.workers.close()

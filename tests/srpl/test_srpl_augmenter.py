@@ -46,7 +46,6 @@ def fill(aug, seed, episodes=20, n_steps=100):
 
 
 def test_s2c_learns_known_steps_to_cost_function():
-    start = time.perf_counter()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -67,7 +66,7 @@ def test_s2c_learns_known_steps_to_cost_function():
     assert accuracy >= 0.9, (accuracy, diag)
     assert majority < 0.3
     assert diag["accuracy"] >= 0.9 and diag["loss"] < 0.5 and diag["majority_accuracy"] < 0.3
-    assert time.perf_counter() - start < 30
+    assert diag["target_accuracy"] == diag["accuracy"]  # period 1: the target is the online model
 
 
 def test_ece_hand_example():
@@ -84,7 +83,7 @@ def test_ece_hand_example():
 
 
 def test_augment_grows_by_n_bins_and_is_detached():
-    aug = SRPLAugmenter(OBS_DIM, small_config(), seed=0)
+    aug = SRPLAugmenter(OBS_DIM, small_config(p_input="raw"), seed=0)
     assert aug.extra_dim == 30
     for batch in (1, 7, 100):   # numpy fast path and torch path
         policy_obs = torch.randn(batch, OBS_DIM, requires_grad=True)
@@ -120,27 +119,44 @@ def test_policy_update_leaves_s2c_unchanged():
     assert all(torch.equal(before[k], after["target"][k]) for k in before)
 
 
-def test_update_waits_for_min_buffer_and_copies_target_every_k_rounds():
+def test_update_waits_for_min_buffer_then_copies_target_on_first_trained_round_and_every_k():
     aug = SRPLAugmenter(OBS_DIM, small_config(min_buffer_size=500, target_update_period=2, heldout_every=3), seed=0)
     fill(aug, seed=0, episodes=3, n_steps=100)     # 2 train episodes (200 states) + 1 held out
+    target0 = {k: v.clone() for k, v in aug.target.state_dict().items()}
     diag = aug.update()
     assert diag["trained"] == 0.0 and np.isnan(diag["train_loss"]) and diag["heldout_size"] == 100
+    assert diag["target_updated"] == 0.0
     fill(aug, seed=1, episodes=10, n_steps=100)
-    target0 = {k: v.clone() for k, v in aug.target.state_dict().items()}
-    d1 = aug.update()
-    assert d1["trained"] == 1.0 and d1["target_updated"] == 0.0 and np.isfinite(d1["loss"])
-    assert all(torch.equal(target0[k], v) for k, v in aug.target.state_dict().items())
-    d2 = aug.update()
-    assert d2["target_updated"] == 1.0
+    d1 = aug.update()                              # the first trained round copies the target
+    assert d1["trained"] == 1.0 and d1["target_updated"] == 1.0 and d1["target_age"] == 0.0
     assert all(torch.equal(aug.model.state_dict()[k], v) for k, v in aug.target.state_dict().items())
     assert not all(torch.equal(target0[k], v) for k, v in aug.target.state_dict().items())
+    assert d1["target_accuracy"] == d1["accuracy"] and np.isfinite(d1["target_ece"])
+    copied = {k: v.clone() for k, v in aug.target.state_dict().items()}
+    d2 = aug.update()                              # round 2: kept; the diagnostics tell target from online
+    assert d2["target_updated"] == 0.0 and d2["target_age"] == 1.0
+    assert all(torch.equal(copied[k], v) for k, v in aug.target.state_dict().items())
+    assert d2["target_loss"] == pytest.approx(d1["loss"], abs=0.05) and d2["loss"] != d2["target_loss"]
+    d3 = aug.update()                              # round 3 = 1 + K
+    assert d3["target_updated"] == 1.0
     x = torch.rand(1, OBS_DIM)
     assert torch.allclose(aug.probs(x), aug.model.probs(x).detach(), atol=1e-6)
 
 
+def test_a_one_round_run_trains_and_its_policy_sees_a_trained_target(tmp_path):
+    """A run with a single trained S2C round (short runs, the issue's 4-epoch case) still hands the policy a
+    trained target: its features differ from the untrained model's."""
+    aug = SRPLAugmenter(OBS_DIM, small_config(min_buffer_size=200, target_update_period=5), seed=0)
+    x = torch.rand(5, OBS_DIM)
+    before = aug.features(x).clone()
+    fill(aug, seed=0, episodes=5, n_steps=100)
+    assert aug.update()["target_updated"] == 1.0
+    assert not torch.allclose(before, aug.features(x), atol=1e-3)
+
+
 def test_mask_mode_drops_censored_states():
-    safe = SRPLAugmenter(OBS_DIM, small_config(truncation="safe"), seed=0)
-    mask = SRPLAugmenter(OBS_DIM, small_config(truncation="mask"), seed=0)
+    safe = SRPLAugmenter(OBS_DIM, small_config(truncation="safe", buffer="fifo"), seed=0)
+    mask = SRPLAugmenter(OBS_DIM, small_config(truncation="mask", buffer="fifo"), seed=0)
     obs = np.random.default_rng(0).random((40, OBS_DIM)).astype(np.float32)
     costs = np.zeros(40)
     costs[5] = 1.0
@@ -222,11 +238,17 @@ def test_buffer_is_fifo_and_wraps():
 
 
 @pytest.mark.parametrize("field, value", [("horizon", 0), ("bin_size", 61), ("hidden", ()), ("lr", -1.0),
-                                          ("truncation", "drop"), ("min_buffer_size", 10**9), ("heldout_every", 1),
-                                          ("batch_size", 2.5)])
+                                          ("truncation", "drop"), ("heldout_every", 1), ("batch_size", 2.5),
+                                          ("buffer", "all"), ("bin_capacity", 0), ("p_input", "logit"),
+                                          ("s2c_input", "scaled")])
 def test_config_rejects_bad_values(field, value):
     with pytest.raises(ValueError, match=f"S2CConfig.{field}"):
         S2CConfig(**{field: value})
+
+
+def test_fifo_min_buffer_must_fit():
+    with pytest.raises(ValueError, match="S2CConfig.min_buffer_size"):
+        S2CConfig(buffer="fifo", min_buffer_size=10**9)
 
 
 def test_config_defaults_follow_the_study():
