@@ -36,24 +36,24 @@ class PPO(Learner):
             old = Normal(old.loc.clone(), old.scale.clone())
         n = batch.obs.shape[0]
         mb = min(self.cfg.minibatch_size, n)
-        actor_losses, critic_r, critic_c = [], [], []
+        actor_losses: list[float] = []
         kl, passes = 0.0, 0
-        for _ in range(self.cfg.update_iters):
-            for idx in minibatches(n, mb, device=self.device):
-                lr_, lc_ = self.critic_step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
-                self.actor_optimizer.zero_grad()
-                loss = self.actor_loss(batch, idx, adv)
-                loss.backward()
-                nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
-                self.actor_optimizer.step()
-                actor_losses.append(float(loss.detach()))
-                critic_r.append(lr_)
-                critic_c.append(lc_)
-            passes += 1
-            with torch.no_grad():
-                kl = ppo_kl(old, self.actor(batch.obs))
-            if kl > self.cfg.target_kl:
-                break
+        with self.critic_steps() as critics:  # the critics' steps may run on their own threads
+            for _ in range(self.cfg.update_iters):
+                for idx in minibatches(n, mb, device=self.device):
+                    critics.step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
+                    self.actor_optimizer.zero_grad()
+                    loss = self.actor_loss(batch, idx, adv)
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+                    self.actor_optimizer.step()
+                    actor_losses.append(float(loss.detach()))
+                passes += 1
+                with torch.no_grad():
+                    kl = ppo_kl(old, self.actor(batch.obs))
+                if kl > self.cfg.target_kl:
+                    break
+            critic_r, critic_c = critics.losses()
         info.update({"losses/actor": _mean(actor_losses), "losses/critic_r": _mean(critic_r),
                      "losses/critic_c": _mean(critic_c), "charts/kl": kl, "charts/update_passes": float(passes)})
         return info

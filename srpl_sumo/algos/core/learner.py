@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import torch
@@ -20,6 +23,8 @@ class Learner:
 
     name = "base"
     uses_cost = True
+    update_threads = 1
+    """2+: `critic_steps` runs each critic's steps on its own thread beside the actor's (the trainer sets it)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], activation: str, cost_limit: float,
                  algo: Any, critic_norm_coef: float = 0.001, max_grad_norm: float = 40.0,
@@ -67,6 +72,15 @@ class Learner:
                   if self.uses_cost else 0.0)
         return loss_r, loss_c
 
+    @contextlib.contextmanager
+    def critic_steps(self) -> Iterator[CriticSteps]:
+        """Critic steps of one update, queued in order (`CriticSteps.step`); done when the block exits."""
+        steps = CriticSteps(self, threaded=self.update_threads > 1)
+        try:
+            yield steps
+        finally:
+            steps.close()
+
     def fit_critics(self, batch: RolloutBatch, iters: int, minibatch_size: int) -> dict[str, float]:
         """`iters` passes of shuffled minibatches over the epoch (the TRPO family's critic schedule)."""
         losses_r, losses_c = [], []
@@ -105,6 +119,57 @@ class Learner:
         self.cost_critic_optimizer.load_state_dict(state["cost_critic_optimizer"])
         self.load_multiplier_state(state["multipliers"])
         self.jc = float(state["jc"])
+
+
+class CriticSteps:
+    """The critics' minibatch steps of one update, either at once or on one thread per critic beside the actor.
+
+    The actor's steps never read the critics (advantages and targets are fixed for the epoch) and the three
+    networks share no parameter, so the three sequences of steps are independent: run on their own threads,
+    each in submission order with single-threaded torch ops, they give the same floats as one thread doing
+    them all (torch ops release the GIL; with minibatches of 64 a single op is too small to split across
+    cores, but the three networks' steps fill two). Threaded mode sets torch to one intra-op thread for its
+    duration: two threads each starting an OpenMP team would oversubscribe the cores.
+    """
+
+    def __init__(self, learner: Learner, threaded: bool) -> None:
+        self.learner = learner
+        self.threaded = threaded
+        self.losses_r: list[float | Future] = []
+        self.losses_c: list[float | Future] = []
+        self._pools: list[ThreadPoolExecutor] = []
+        self._threads = torch.get_num_threads()
+        if threaded:
+            torch.set_num_threads(1)
+            self._pools = [ThreadPoolExecutor(1, thread_name_prefix=f"critic-{k}") for k in ("r", "c")]
+
+    def step(self, obs: torch.Tensor, target_r: torch.Tensor, target_c: torch.Tensor) -> None:
+        """One step of each critic on a minibatch (queued when threaded)."""
+        learner = self.learner
+        if not self.threaded:
+            loss_r, loss_c = learner.critic_step(obs, target_r, target_c)
+            self.losses_r.append(loss_r)
+            self.losses_c.append(loss_c)
+            return
+        self.losses_r.append(self._pools[0].submit(learner._critic_step, learner.reward_critic,
+                                                   learner.reward_critic_optimizer, obs, target_r))
+        self.losses_c.append(self._pools[1].submit(learner._critic_step, learner.cost_critic,
+                                                   learner.cost_critic_optimizer, obs, target_c)
+                             if learner.uses_cost else 0.0)
+
+    def losses(self) -> tuple[list[float], list[float]]:
+        """Every step's losses (waits for the queued steps; re-raises what a critic thread raised)."""
+        def get(x: float | Future) -> float:
+            return x.result() if isinstance(x, Future) else x
+
+        return [get(x) for x in self.losses_r], [get(x) for x in self.losses_c]
+
+    def close(self) -> None:
+        for pool in self._pools:
+            pool.shutdown(wait=True)
+        self._pools = []
+        if self.threaded:
+            torch.set_num_threads(self._threads)
 
 
 def _mean(xs: list[float]) -> float:

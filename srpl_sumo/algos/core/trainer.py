@@ -64,8 +64,19 @@ def make_augmenter(config: TrainConfig, obs_dim: int) -> Augmenter:
 def make_learner(config: TrainConfig, obs_dim: int, act_dim: int) -> Learner:
     from ..registry import ALGORITHMS
 
-    return ALGORITHMS[config.algo](obs_dim, act_dim, config.hidden_sizes, config.activation, config.cost_limit,
-                                   config.algo_config, config.critic_norm_coef, config.max_grad_norm, config.device)
+    learner = ALGORITHMS[config.algo](obs_dim, act_dim, config.hidden_sizes, config.activation, config.cost_limit,
+                                      config.algo_config, config.critic_norm_coef, config.max_grad_norm,
+                                      config.device)
+    learner.update_threads = update_threads(config)
+    return learner
+
+
+def update_threads(config: TrainConfig) -> int:
+    """Threads of the update: `torch_threads` (0: one per core). With 2+ on the CPU the critics step on their own
+    threads beside the actor (`Learner.critic_steps`), which gives the same floats as torch_threads=1."""
+    if torch.device(config.device).type != "cpu":
+        return 1
+    return config.torch_threads or os.cpu_count() or 1
 
 
 def scenario_hash(env_kwargs: dict[str, Any]) -> str | None:
