@@ -31,14 +31,14 @@ class PPO(Learner):
         self.jc = float(jc)
         info = self.before_update(self.jc)
         adv = self.surrogate_advantage(batch.adv_r, batch.adv_c).detach()
-        with torch.no_grad():
-            old = self.actor(batch.obs)
-            old = Normal(old.loc.clone(), old.scale.clone())
         n = batch.obs.shape[0]
         mb = min(self.cfg.minibatch_size, n)
         actor_losses: list[float] = []
         kl, passes = 0.0, 0
-        with self.critic_steps() as critics:  # the critics' steps may run on their own threads
+        with self.critic_steps() as critics:  # 2+ update threads: the critics step on their own threads
+            with torch.no_grad():
+                old = self.actor(batch.obs)
+                old = Normal(old.loc.clone(), old.scale.clone())
             for _ in range(self.cfg.update_iters):
                 for idx in minibatches(n, mb, device=self.device):
                     critics.step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])

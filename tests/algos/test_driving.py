@@ -9,6 +9,7 @@ import pytest
 
 from srpl_sumo.algos import ALGORITHMS, load_policy, train
 from srpl_sumo.algos.config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
+from srpl_sumo.algos.core.trainer import deterministic_progress
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +57,7 @@ def test_two_workers_on_real_scenarios_match_their_own_rerun(shared_scenarios, c
     """Each worker process runs its own SUMO and collects its segment alone; the run is reproducible."""
     runs = [train(_config("ppo_lag", shared_scenarios, cache_root, num_workers=2), tmp_path / name, progress=False)
             for name in ("a", "b")]
-    texts = [(run / "progress.csv").read_text() for run in runs]
+    texts = [deterministic_progress(run) for run in runs]
     assert texts[0] == texts[1]
     with open(runs[0] / "progress.csv", newline="") as f:
         rows = list(csv.DictReader(f))

@@ -15,7 +15,8 @@ import pytest
 import torch
 
 from srpl_sumo.algos import ALGORITHMS, TOY_ENV_ID, PPOConfig, TrainConfig, load_policy, train
-from srpl_sumo.algos.core.trainer import Trainer, load_checkpoint
+from srpl_sumo.algos.core.trainer import (WALL_CLOCK_COLUMNS, Trainer, deterministic_progress, load_checkpoint,
+                                         make_learner)
 from srpl_sumo.cli import main
 
 
@@ -35,11 +36,11 @@ def _rows(run: Path) -> list[dict[str, str]]:
 def test_same_seed_gives_identical_progress_csv(tmp_path, algo):
     a = train(_config(algo=algo), tmp_path / "a", progress=False)
     b = train(_config(algo=algo), tmp_path / "b", progress=False)
-    text = (a / "progress.csv").read_text()
-    assert text == (b / "progress.csv").read_text()
+    text = deterministic_progress(a)
+    assert text == deterministic_progress(b)
     assert len(_rows(a)) == 2
     c = train(_config(algo=algo, seed=4), tmp_path / "c", progress=False)
-    assert (c / "progress.csv").read_text() != text
+    assert deterministic_progress(c) != text
 
 
 def test_steps_below_one_epoch_run_one_shorter_epoch(tmp_path):
@@ -65,6 +66,34 @@ def test_run_dir_contents_and_policy_export(tmp_path):
     assert not np.array_equal(policy.act(obs, deterministic=False), act)
     with pytest.raises(ValueError, match=r"obs must have shape \(B, 3\)"):
         policy.act(np.zeros((2, 5)))
+
+
+def test_progress_has_wall_clock_columns_that_continue_over_a_resume(tmp_path):
+    run = train(_config(total_steps=400), tmp_path / "r", progress=False)
+    train(_config(total_steps=600), run, progress=False)
+    rows = _rows(run)
+    assert set(WALL_CLOCK_COLUMNS) <= set(rows[0])
+    epoch_s = [float(r["time/epoch_s"]) for r in rows]
+    elapsed = [float(r["time/elapsed_s"]) for r in rows]
+    assert all(t > 0 for t in epoch_s) and all(b > a for a, b in zip(elapsed, elapsed[1:]))
+    assert elapsed[-1] >= sum(epoch_s) - 1e-9  # the resumed part adds to the first run's time
+    for r, t in zip(rows, epoch_s):
+        assert float(r["charts/SPS"]) == pytest.approx(200 / t)
+    assert not set(WALL_CLOCK_COLUMNS) & set(deterministic_progress(run).splitlines()[0].split(","))
+    timing = list(csv.DictReader(open(run / "timing.csv", newline="")))
+    assert all(float(r["time/reset_s"]) > 0 and float(r["time/worker_cpu_s"]) > 0 for r in timing)
+
+
+@pytest.mark.parametrize("algo", ["ppo_lag", "trpo_pid"])
+def test_threaded_critic_steps_give_the_same_run_as_one_thread(tmp_path, algo):
+    """torch_threads=2 steps the critics on their own threads beside the actor: the same floats as one thread."""
+    one = train(_config(torch_threads=1, algo=algo), tmp_path / "one", progress=False)
+    two = train(_config(torch_threads=2, algo=algo), tmp_path / "two", progress=False)
+    assert deterministic_progress(one) == deterministic_progress(two)
+    _assert_same_state(load_checkpoint(one / "final.pt")["learner"], load_checkpoint(two / "final.pt")["learner"])
+    assert torch.get_num_threads() == 2  # the update's single-threaded ops gave the threads back
+    assert make_learner(_config(torch_threads=2), 3, 2).update_threads == 2
+    assert make_learner(_config(torch_threads=1), 3, 2).update_threads == 1
 
 
 def test_resume_continues_from_the_checkpoint(tmp_path):
@@ -117,7 +146,7 @@ def test_resume_is_bit_exact(tmp_path, case):
     resumed = train(_config(total_steps=120, **kw), tmp_path / "resumed", progress=False)
     assert len(_rows(resumed)) == 1
     train(_config(total_steps=360, **kw), resumed, progress=False)
-    assert (resumed / "progress.csv").read_text() == (straight / "progress.csv").read_text()
+    assert deterministic_progress(resumed) == deterministic_progress(straight)
     a, b = load_checkpoint(straight / "final.pt"), load_checkpoint(resumed / "final.pt")
     for key in ("learner", "normalizer", "augmenter", "recent_costs", "rng", "epoch", "env_steps"):
         _assert_same_state(a[key], b[key])
@@ -151,7 +180,7 @@ def test_resume_after_kill_loses_at_most_one_epoch_and_matches_an_uninterrupted_
     assert int(rows[-1]["env_steps"]) == 3000
     straight = tmp_path / "straight"
     assert main(cmd[3:-3] + ["--out", str(straight), "--no-progress"]) == 0
-    assert (out / "progress.csv").read_text() == (straight / "progress.csv").read_text()
+    assert deterministic_progress(out) == deterministic_progress(straight)
     _assert_same_state(load_checkpoint(out / "final.pt")["learner"], load_checkpoint(straight / "final.pt")["learner"])
 
 
@@ -232,7 +261,7 @@ def test_worker_processes_collect_deterministically(tmp_path):
     """Two worker processes, one segment each per epoch: same seed and worker count, same run."""
     a = train(_config(num_workers=2, num_envs=2), tmp_path / "a", progress=False)
     b = train(_config(num_workers=2, num_envs=2), tmp_path / "b", progress=False)
-    assert (a / "progress.csv").read_text() == (b / "progress.csv").read_text()
+    assert deterministic_progress(a) == deterministic_progress(b)
     rows = _rows(a)
     assert [int(r["env_steps"]) for r in rows] == [200, 400] and float(rows[-1]["workers/restarts"]) == 0.0
     _assert_same_state(load_checkpoint(a / "final.pt")["learner"], load_checkpoint(b / "final.pt")["learner"])
@@ -247,7 +276,7 @@ def test_srpl_in_worker_processes_matches_in_process_inputs(tmp_path):
                     heldout_size=200, target_update_period=1)
     cfg = _config(srpl=True, s2c=s2c, num_workers=2, num_envs=2, total_steps=600)
     runs = [train(cfg, tmp_path / name, progress=False) for name in ("a", "b")]
-    assert (runs[0] / "progress.csv").read_text() == (runs[1] / "progress.csv").read_text()
+    assert deterministic_progress(runs[0]) == deterministic_progress(runs[1])
     trainer = Trainer(cfg, tmp_path / "c", progress=False)
     try:
         buf, _ = trainer.collector.collect(50, seed=0)

@@ -83,13 +83,12 @@ class Learner:
 
     def fit_critics(self, batch: RolloutBatch, iters: int, minibatch_size: int) -> dict[str, float]:
         """`iters` passes of shuffled minibatches over the epoch (the TRPO family's critic schedule)."""
-        losses_r, losses_c = [], []
         n = batch.obs.shape[0]
-        for _ in range(iters):
-            for idx in minibatches(n, minibatch_size, device=self.device):
-                lr_, lc_ = self.critic_step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
-                losses_r.append(lr_)
-                losses_c.append(lc_)
+        with self.critic_steps() as critics:  # 2+ update threads: the two critics step side by side
+            for _ in range(iters):
+                for idx in minibatches(n, minibatch_size, device=self.device):
+                    critics.step(batch.obs[idx], batch.target_r[idx], batch.target_c[idx])
+            losses_r, losses_c = critics.losses()
         return {"losses/critic_r": _mean(losses_r), "losses/critic_c": _mean(losses_c)}
 
     @torch.no_grad()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -158,6 +159,8 @@ class Segment:
     last_value_c: float
     episodes: list[Episode]
     seed: int
+    timing: dict[str, float] = field(default_factory=dict)
+    """Wall-clock seconds inside the worker: `segment_s` (all of it), `reset_s` (env resets), `cpu_s` (its CPU)."""
 
 
 @dataclass(frozen=True)
@@ -200,7 +203,9 @@ def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
     policy.normalizer = copy.deepcopy(job.policy.normalizer)
     steps, act_dim = job.noise.shape
     seed = job.seed + RETRY_SEED_OFFSET * attempt
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     obs, _ = env.reset(seed=seed)
+    reset_s = time.perf_counter() - t_start
     raw_obs = np.zeros((steps,) + np.shape(obs), dtype=np.float32)
     inputs = np.zeros((steps, policy.in_dim), dtype=np.float32)
     act = np.zeros((steps, act_dim), dtype=np.float32)
@@ -229,7 +234,9 @@ def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
             episodes.append(Episode(start, t + 1, float(reward[start:t + 1].sum()), float(cost[start:t + 1].sum()),
                                     trunc, _numeric_metrics(info.get("episode"))))
             start = t + 1
+            t_reset = time.perf_counter()
             obs, _ = env.reset()
+            reset_s += time.perf_counter() - t_reset
     # the critics are not needed to act: evaluate them once over the segment (a matrix product instead of
     # one matrix-vector product per step), then on the truncations' final obs and the obs after the last step
     tail = np.stack(final_inputs + [policy.inputs(np.asarray(obs, dtype=np.float32)[None])[0]])
@@ -239,7 +246,8 @@ def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
     final_value_r[cut], final_value_c[cut] = value_r[steps:-1], value_c[steps:-1]
     return Segment(inputs, raw_obs, act, logp.astype(np.float32), reward, cost, value_r[:steps], value_c[:steps],
                    terminated, truncated, final_value_r, final_value_c, float(value_r[-1]), float(value_c[-1]),
-                   episodes, seed)
+                   episodes, seed, {"segment_s": time.perf_counter() - t_start, "reset_s": reset_s,
+                                    "cpu_s": time.process_time() - cpu_start})
 
 
 @dataclass
@@ -251,6 +259,18 @@ class EpochStats:
     lengths: list[int] = field(default_factory=list)
     env_metrics: dict[str, list[float]] = field(default_factory=dict)
     worker_restarts: int = 0
+    segment_timing: list[dict[str, float]] = field(default_factory=list)
+    """Each segment's `Segment.timing`, in env order (wall-clock: not part of `summary`)."""
+
+    def timing_summary(self) -> dict[str, float]:
+        """Where collection time went: the slowest segment, the mean resets per segment, the workers' CPU."""
+        seg = self.segment_timing
+        if not seg:
+            return {}
+        return {"time/segment_max_s": max(t.get("segment_s", 0.0) for t in seg),
+                "time/segment_mean_s": float(np.mean([t.get("segment_s", 0.0) for t in seg])),
+                "time/reset_s": float(np.mean([t.get("reset_s", 0.0) for t in seg])),
+                "time/worker_cpu_s": float(sum(t.get("cpu_s", 0.0) for t in seg))}
 
     def summary(self) -> dict[str, float]:
         out = {"charts/episodes": float(len(self.returns)), "workers/restarts": float(self.worker_restarts)}
@@ -299,7 +319,8 @@ class Collector:
                            self.env_id) for i in range(self.n)]
         restarts = self.workers.restarts
         segments: list[Segment] = self.workers.run(collect_segment, jobs)
-        stats = EpochStats(worker_restarts=self.workers.restarts - restarts)
+        stats = EpochStats(worker_restarts=self.workers.restarts - restarts,
+                           segment_timing=[dict(getattr(seg, "timing", {})) for seg in segments])
         buf = RolloutBuffer(steps_per_env, self.n, policy.in_dim, self.act_low.shape[0])
         for i, seg in enumerate(segments):
             buf.obs[:, i], buf.act[:, i], buf.logp[:, i] = seg.inputs, seg.act, seg.logp

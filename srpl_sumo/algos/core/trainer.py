@@ -103,6 +103,19 @@ def epoch_seed(seed: int, epoch: int) -> int:
     return seed + 100_003 * epoch
 
 
+WALL_CLOCK_COLUMNS = ("charts/SPS", "time/epoch_s", "time/elapsed_s", "time/unix_s")
+"""progress.csv's wall-clock columns (CleanRL's `charts/SPS` = env steps / epoch seconds, collection plus
+update; the training wall time so far; the Unix time at the epoch's end): all other columns are deterministic."""
+
+
+def deterministic_progress(run_dir: str | os.PathLike) -> str:
+    """progress.csv without its wall-clock columns: what a resumed or same-seed run reproduces exactly."""
+    with open(Path(run_dir) / "progress.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    keep = [i for i, k in enumerate(rows[0]) if k not in WALL_CLOCK_COLUMNS] if rows else []
+    return "".join(",".join(row[i] for i in keep if i < len(row)) + "\n" for row in rows)
+
+
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     keys: list[str] = ["epoch", "env_steps"]
     for row in rows:
@@ -145,11 +158,11 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
 class Trainer:
     """Owns the envs, the learner, the normaliser and the optional augmenter for one run directory.
 
-    Resume is bit-exact: a run killed after epoch k and resumed gives the same progress.csv and weights as
-    an uninterrupted one. Each epoch starts from a deterministic state (envs reset with `epoch_seed`), and
-    the checkpoint holds everything else that evolves: weights, optimisers, multipliers, normaliser, Jc
-    window, the torch RNG (action sampling, minibatch shuffling) and the augmenter's state (S2C model,
-    label buffers, numpy generator). Nothing else draws random numbers in the trainer process.
+    Resume is bit-exact: a run killed after epoch k and resumed gives the same progress.csv (but for its
+    wall-clock columns, `deterministic_progress`) and weights as an uninterrupted one. Each epoch starts from
+    a deterministic state (envs reset with `epoch_seed`), and the checkpoint holds everything else that
+    evolves: weights, optimisers, multipliers, normaliser, Jc window, the torch RNG (action sampling,
+    minibatch shuffling) and the augmenter's state (S2C model, label buffers, numpy generator). Nothing else draws random numbers in the trainer process.
 
     Cost of the per-epoch reset: each env's episode in progress at the rollout end is cut (its steps are
     still trained on, bootstrapped from V(last obs)). With episodes of up to ~140 steps (WOMD-like, 1.5 x 91)
@@ -189,6 +202,7 @@ class Trainer:
         self.env_steps = 0
         self.rows: list[dict[str, Any]] = []
         self.timing: list[dict[str, Any]] = []
+        self._last_epoch_end: float | None = None
         if self.ckpt_path.exists():
             self._resume()
 
@@ -249,6 +263,27 @@ class Trainer:
         self.timing = _read_csv(self.run_dir / "timing.csv", self.epoch)
 
     # --- the loop ---------------------------------------------------------------------------------------
+    def _log_epoch(self, buf: Any, stats: Any, info: dict, s2c: dict, jc: float, steps: int,
+                   times: tuple[float, float, float, float]) -> None:
+        """The epoch's progress.csv row (metrics, then its wall-clock columns) and timing.csv row (the split)."""
+        t0, t1, t2, t3 = times
+        row: dict[str, Any] = {"epoch": self.epoch, "env_steps": self.env_steps, "costs/jc": jc,
+                               "costs/cost_limit": self.config.cost_limit,
+                               "charts/step_reward": float(buf.reward.mean()),
+                               "costs/step_cost": float(buf.cost.mean())}
+        row.update(stats.summary())
+        row.update({k: float(v) for k, v in info.items()})
+        row.update({f"s2c/{k}": float(v) for k, v in s2c.items()})
+        elapsed = self.rows[-1].get("time/elapsed_s", 0.0) if self.rows else 0.0
+        since = t0 if self._last_epoch_end is None else self._last_epoch_end  # + the last checkpoint write
+        self._last_epoch_end = t3
+        row.update({"time/epoch_s": t3 - t0, "charts/SPS": steps / max(t3 - t0, 1e-9),
+                    "time/elapsed_s": elapsed + (t3 - since), "time/unix_s": time.time()})
+        self.rows.append(row)
+        self.timing.append({"epoch": self.epoch, "env_steps": self.env_steps, "time/collect_s": t1 - t0,
+                            "time/s2c_s": t2 - t1, "time/update_s": t3 - t2,
+                            "time/steps_per_s": steps / max(t3 - t0, 1e-9), **stats.timing_summary()})
+
     def run(self) -> Path:
         cfg = self.config
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -274,29 +309,19 @@ class Trainer:
                 t3 = time.perf_counter()
                 self.epoch += 1
                 self.env_steps += per_env * n
-                row: dict[str, Any] = {"epoch": self.epoch, "env_steps": self.env_steps, "costs/jc": jc,
-                                       "costs/cost_limit": cfg.cost_limit,
-                                       "charts/step_reward": float(buf.reward.mean()),
-                                       "costs/step_cost": float(buf.cost.mean())}
-                row.update(stats.summary())
-                row.update({k: float(v) for k, v in info.items()})
-                row.update({f"s2c/{k}": float(v) for k, v in s2c.items()})
-                self.rows.append(row)
-                self.timing.append({"epoch": self.epoch, "env_steps": self.env_steps, "time/collect_s": t1 - t0,
-                                    "time/s2c_s": t2 - t1, "time/update_s": t3 - t2,
-                                    "time/steps_per_s": per_env * n / max(t3 - t0, 1e-9)})
+                self._log_epoch(buf, stats, info, s2c, jc, per_env * n, (t0, t1, t2, t3))
                 _write_csv(self.run_dir / "progress.csv", self.rows)
                 _write_csv(self.run_dir / "timing.csv", self.timing)
                 if writer is not None:
-                    for k, v in {**row, **self.timing[-1]}.items():
+                    for k, v in {**self.rows[-1], **self.timing[-1]}.items():
                         if k not in ("epoch", "env_steps"):
                             writer.add_scalar(k, v, self.env_steps)
                 if self.epoch % cfg.checkpoint_every == 0 or self.env_steps >= cfg.total_steps:
                     _save(self.ckpt_path, self._state())
                 if bar is not None:
                     bar.update(min(per_env * n, cfg.total_steps - bar.n))
-                    bar.set_postfix(ret=row.get("charts/episode_return", float("nan")), jc=jc,
-                                    sps=int(self.timing[-1]["time/steps_per_s"]))
+                    bar.set_postfix(ret=self.rows[-1].get("charts/episode_return", float("nan")), jc=jc,
+                                    sps=int(self.rows[-1]["charts/SPS"]))
             _save(self.run_dir / "final.pt", self._state(final=True))
         finally:
             if bar is not None:
@@ -319,8 +344,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, augmenter: Augmenter 
           progress: bool = True) -> Path:
     """Train (or resume from `out_dir/checkpoints/last.pt`) and return the run directory.
 
-    The run directory holds config.json, versions.json, progress.csv (deterministic metrics), timing.csv
-    (wall-clock), checkpoints/last.pt and final.pt. `augmenter` overrides the SRPLAugmenter built from
-    config.s2c (for stand-ins in tests).
+    The run directory holds config.json, versions.json, progress.csv (metrics, deterministic but for its
+    `WALL_CLOCK_COLUMNS`), timing.csv (where the wall-clock time went), checkpoints/last.pt and final.pt.
+    `augmenter` overrides the SRPLAugmenter built from config.s2c (for stand-ins in tests).
     """
     return Trainer(config, out_dir, augmenter=augmenter, progress=progress).run()
