@@ -1,14 +1,20 @@
-"""Training throughput on the driving env: end-to-end env steps/s (collection + updates) and collection-only
-steps/s for 1 and 2 workers and 1 and 2 torch threads, against raw env stepping (random actions, no learner,
-the same workers) measured in the same run; and the update time per epoch of each algorithm on one fixed
-batch of driving data.
+"""Training throughput on the driving env: where an epoch's time goes (collection, of it the env resets, the
+update) and end-to-end env steps/s, for today's update path (the baseline) and the threaded one, measured in
+the same run, alternating, median of repeats; then the update time per epoch of each algorithm.
 
-    python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 4096] [--repeats 3] [--device cpu]
-                                     [--algo ppo_lag] [--srpl] [--skip-update]
+    python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 4096] [--epochs 4] [--repeats 3]
+                                     [--workers 2] [--algo ppo_lag] [--srpl] [--skip-update] [--device cpu]
 
-Each worker collects its whole segment of the epoch on its own (`EnvWorkers`); the trainer only waits, then
-updates. The PPO family stops its passes over the epoch early on KL, so update time varies with the data:
-the mean number of passes is printed, and each run counts epochs 2..N together (epoch 1 pays start-up). Target (issue 5): >= 500 env steps/s end-to-end on a 2-core machine.
+Variants (PPOLag by default, [512, 256, 128] networks, `--workers` env worker processes, torch_threads 2):
+- "baseline: sequential update": the three networks' minibatch steps one after the other on one thread, torch
+  ops on two intra-op threads (the `srpl-sumo train` default before the threaded update);
+- "threaded update": the critics' steps on one thread each beside the actor's, single-threaded ops
+  (`Learner.critic_steps`; the same floats as torch_threads=1).
+Each run counts epochs 2..N (epoch 1 pays imports, SUMO starts and scenario preparation). The PPO family stops
+its passes over the epoch early on KL, so update time varies with the data: the mean passes are printed. CPU
+columns (the workers' CPU seconds per epoch, summed over workers, and the trainer process's during the update)
+are what a loaded machine distorts least; wall-clock figures need a quiet one (the load average is printed
+before and after each table). Target (issue 13): >= 1,100 end-to-end env steps/s, PPOLag, 2 workers, 2 cores.
 """
 
 from __future__ import annotations
@@ -45,23 +51,35 @@ def raw_env_sps(args, workers: int, repeat: int) -> float:
         pool.close()
 
 
-def end_to_end(args, workers: int, threads: int, algo: str) -> dict[str, float]:
-    """Epochs 2..N of a real training run (epoch 1 pays imports, SUMO starts and scenario preparation):
-    end-to-end and collection-only steps/s, update seconds per epoch and passes per epoch, over those epochs."""
-    from srpl_sumo.algos import TrainConfig, train
+VARIANTS = {"baseline: sequential update": 1, "threaded update": 2}
+"""Variant name -> the learner's update_threads (torch_threads is 2 in both)."""
+
+
+def end_to_end(args, workers: int, update_threads: int, algo: str) -> dict[str, float]:
+    """Epochs 2..N of a real training run: steps/s end to end and of collection alone, and per epoch the
+    collection, reset, update seconds, the update passes and the CPU seconds of workers and update."""
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.trainer import Trainer
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=args.epochs * args.epoch_steps,
                           steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0,
-                          srpl=args.srpl, torch_threads=threads)
-        run = train(cfg, Path(tmp) / "run", progress=False)
+                          srpl=args.srpl, torch_threads=2)
+        trainer = Trainer(cfg, Path(tmp) / "run", progress=False)
+        trainer.learner.update_threads = update_threads
+        run = trainer.run()
         timing = _rows(run / "timing.csv")[1:]
         progress = _rows(run / "progress.csv")[1:]
-    collect = sum(r["time/collect_s"] for r in timing)
-    update = sum(r["time/update_s"] + r["time/s2c_s"] for r in timing)
-    steps = args.epoch_steps * len(timing)
+    n = len(timing)
+
+    def per_epoch(key: str) -> float:
+        return sum(r.get(key, float("nan")) for r in timing) / n
+
+    collect, update = per_epoch("time/collect_s"), per_epoch("time/update_s") + per_epoch("time/s2c_s")
     passes = [r["charts/update_passes"] for r in progress if "charts/update_passes" in r]
-    return {"e2e": steps / (collect + update), "collect": steps / collect, "update_s": update / len(timing),
+    return {"e2e": args.epoch_steps / (collect + update), "collect_sps": args.epoch_steps / collect,
+            "collect_s": collect, "reset_s": per_epoch("time/reset_s"), "update_s": update,
+            "worker_cpu_s": per_epoch("time/worker_cpu_s"), "update_cpu_s": per_epoch("time/update_cpu_s"),
             "passes": statistics.mean(passes) if passes else float("nan")}
 
 
@@ -120,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--update-batch", type=int, default=2048, help="samples in the batch of the update timings")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--algo", default="ppo_lag", help="algorithm of the end-to-end runs")
+    p.add_argument("--workers", type=int, default=2, help="env worker processes of the end-to-end runs")
     p.add_argument("--srpl", action="store_true", help="end-to-end runs with SRPL (S2C augmentation)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--cache", default=str(ROOT / "sumo_nets"))
@@ -136,22 +155,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_train: scenarios not found: {', '.join(map(str, missing))}", file=sys.stderr)
         return 2
 
-    print(f"## end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, epochs 2-{args.epochs} of "
-          f"{args.epoch_steps} steps, "
-          f"hidden [512, 256, 128], device {args.device}, median of {args.repeats}; "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
-    print("| workers | torch threads | raw env steps/s | collection steps/s | ratio collect/raw | update s/epoch "
-          "| update passes/epoch | end-to-end steps/s | ratio e2e/raw | target 500 |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for workers in (1, 2):
-        raw = statistics.median(raw_env_sps(args, workers, r) for r in range(args.repeats))
-        for threads in (1, 2):
-            runs = [end_to_end(args, workers, threads, args.algo) for _ in range(args.repeats)]
-            med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
-            e2e = med["e2e"]
-            print(f"| {workers} | {threads} | {raw:.0f} | {med['collect']:.0f} | {med['collect'] / raw:.2f} "
-                  f"| {med['update_s']:.2f} | {med['passes']:.1f} | {e2e:.0f} | {e2e / raw:.2f} "
-                  f"| {'met' if e2e >= 500 else 'not met'} |", flush=True)
+    print(f"## where an epoch goes and end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, "
+          f"{args.workers} workers, epochs 2-{args.epochs} of {args.epoch_steps} steps, hidden [512, 256, 128], "
+          f"torch threads 2, device {args.device}, median of {args.repeats}; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs at the start)")
+    raw = statistics.median(raw_env_sps(args, args.workers, r) for r in range(args.repeats))
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name in VARIANTS}
+    for _ in range(args.repeats):  # alternate, so that a change in the machine's load hits both alike
+        for name, threads in VARIANTS.items():
+            runs[name].append(end_to_end(args, args.workers, threads, args.algo))
+    print("| update | collection s/epoch | of it env resets s (per worker) | update s/epoch | update passes "
+          "| workers' CPU s/epoch | update CPU s/epoch | collection steps/s | end-to-end steps/s "
+          "| ratio vs baseline | target 1,100 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    base = statistics.median(r["e2e"] for r in runs["baseline: sequential update"])
+    for name, rs in runs.items():
+        med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+        print(f"| {name} | {med['collect_s']:.2f} | {med['reset_s']:.2f} | {med['update_s']:.2f} "
+              f"| {med['passes']:.1f} | {med['worker_cpu_s']:.2f} | {med['update_cpu_s']:.2f} "
+              f"| {med['collect_sps']:.0f} | {med['e2e']:.0f} | {med['e2e'] / base:.2f} "
+              f"| {'met' if med['e2e'] >= 1100 else 'not met'} |", flush=True)
+    print(f"\nraw env steps/s (random actions, no learner, the same {args.workers} workers): {raw:.0f}; "
+          f"load average {os.getloadavg()[0]:.1f} at the end")
     if not args.skip_update:
         times = update_times(args)
         base = times["ppo"]

@@ -8,12 +8,16 @@ observation 156):
 - one PPO minibatch of 64 (reward-critic, cost-critic and actor steps), fused vs reference Adam;
 - the learner's work per env step inside `collect_segment` on an env that costs nothing, against the
   three frozen numpy networks evaluated per step (what acting plus per-step critics would cost) and the
-  actor alone (what acting needs).
+  actor alone (what acting needs);
+- a whole PPOLag update (`--update-samples` samples, a fixed number of passes) with the critics' steps on
+  their own threads beside the actor's (update_threads 2, single-threaded ops) against the sequential update
+  on one thread and on two intra-op threads; the threaded one must give the same weights as one thread.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -107,10 +111,46 @@ def rollout_us(repeats: int) -> dict[str, float]:
             "actor": 1e3 * _median_ms(lambda: policy.mean(x), 500, repeats)}
 
 
+def whole_update_s(args) -> dict:
+    """Median seconds of one PPOLag update per variant, each from the same initial weights and batch."""
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.buffer import RolloutBatch
+    from srpl_sumo.algos.core.trainer import make_learner
+
+    n = args.update_samples
+    g = torch.Generator().manual_seed(0)
+    batch = RolloutBatch(torch.rand(n, OBS_DIM, generator=g), torch.randn(n, ACT_DIM, generator=g),
+                         torch.randn(n, generator=g) - 3.0, torch.randn(n, generator=g),
+                         torch.randn(n, generator=g), torch.randn(n, generator=g), torch.randn(n, generator=g))
+    cfg = TrainConfig(algo="ppo_lag", algo_config={"target_kl": 1e9, "update_iters": args.update_passes})
+    variants = {"sequential, 1 thread": (1, 1), "threaded, update_threads 2": (1, 2),
+                "sequential, 2 intra-op threads": (2, 1)}
+    times: dict = {name: [] for name in variants}
+    weights = {}
+    for _ in range(args.repeats):
+        for name, (intra, threads) in variants.items():  # alternate: a change in load hits all alike
+            torch.manual_seed(0)
+            learner = make_learner(cfg, OBS_DIM, ACT_DIM)
+            learner.update_threads = threads
+            torch.set_num_threads(intra)
+            t0 = time.perf_counter()
+            learner.update(batch, jc=2.0)
+            times[name].append(time.perf_counter() - t0)
+            weights[name] = [p.detach().clone() for p in learner.reward_critic.parameters()] + \
+                [p.detach().clone() for p in learner.actor.parameters()]
+    torch.set_num_threads(args.threads)
+    out = {name: statistics.median(ts) for name, ts in times.items()}
+    out["identical"] = all(torch.equal(a, b) for a, b in zip(weights["sequential, 1 thread"],
+                                                               weights["threaded, update_threads 2"]))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--threads", type=int, default=1, help="torch threads (training's default is 1)")
+    p.add_argument("--update-samples", type=int, default=4096, help="samples of the whole-update rows")
+    p.add_argument("--update-passes", type=int, default=2, help="passes over them (KL early stop off)")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     print(f"## learner costs (CPU, torch threads {args.threads}, median of {args.repeats})")
@@ -127,6 +167,13 @@ def main(argv: list[str] | None = None) -> int:
           f"| actor + both critics per step | {r['segment'] / r['three_nets']:.2f} |")
     print(f"| frozen numpy actor, one observation | {r['actor']:.0f} us | {r['three_nets']:.0f} us "
           f"| actor + both critics | {r['actor'] / r['three_nets']:.2f} |")
+    t = whole_update_s(args)
+    for name in ("threaded, update_threads 2", "sequential, 2 intra-op threads"):
+        print(f"| PPOLag update, {args.update_samples} samples x {args.update_passes} passes, {name} "
+              f"| {t[name]:.2f} s | {t['sequential, 1 thread']:.2f} s | sequential, 1 thread "
+              f"| {t[name] / t['sequential, 1 thread']:.2f} |")
+    print(f"\nthreaded update gives the same weights as one thread: {t['identical']}; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     return 0
 
 

@@ -27,7 +27,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1,
                    help="env worker processes, each collecting its share of every epoch on its own")
     p.add_argument("--torch-threads", type=int, default=None,
-                   help="torch threads of the update (default: 2 where there are 2+ cores; 0: torch's default)")
+                   help="threads of the update (default: 2 where there are 2+ cores; 0: one per core)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--cost-limit", type=float, default=None,
                    help=f"constraint d per episode (default: {DRIVING_COST_LIMIT} for driving, 2.5 for the toy env)")
@@ -38,9 +38,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _torch_threads(requested: int | None) -> int:
-    """A lone training run: the env workers idle during the update, so two threads take the update faster
-    (measured on 2 cores, bench_train: PPOLag 707 -> 758 and CPO 495 -> 567 end-to-end steps/s with two
-    workers). Beyond two, minibatches of 64 gain little. The harness, one cell per core, keeps one."""
+    """A lone training run: the env workers idle during the update, so it takes two threads: the PPO family's
+    critics step on their own threads beside the actor, the TRPO family's two critics side by side
+    (`Learner.critic_steps`, results as with one thread; `benchmarks/bench_train.py` measures the gain).
+    The harness, one cell per core, keeps one."""
     if requested is not None:
         return requested
     return min(2, os.cpu_count() or 1)

@@ -181,10 +181,11 @@ class TrainConfig:
     device: str = "cpu"
     """Torch device of the networks ("cpu" or "cuda"); environments always run on CPU."""
     torch_threads: int = 1
-    """Intra-op threads of torch in the trainer process (0: torch's default). One by default, as the harness
-    runs one training cell per core; `srpl-sumo train` takes two where there are two cores. On the 2-core
-    machine two threads took end-to-end steps/s from 707 to 758 (PPOLag) and 495 to 567 (CPO) with two
-    workers, and 357 to 384 and 404 to 483 with one (benchmarks/bench_train.py)."""
+    """Threads of the update in the trainer process (0: one per core). One by default, as the harness runs one
+    training cell per core; `srpl-sumo train` takes two where there are two cores. With 2+ on the CPU the
+    critics' minibatch steps run on their own threads beside the actor's with single-threaded torch ops
+    (`Learner.critic_steps`): the same floats as 1; torch's intra-op threads are set to this number outside
+    those steps (the TRPO family's actor step). Measured: benchmarks/bench_train.py, DESIGN.md."""
     hidden_sizes: tuple[int, ...] = (512, 256, 128)
     """Hidden widths of actor and both critics (study: [512, 256, 128])."""
     activation: str = "tanh"

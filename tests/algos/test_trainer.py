@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import os
 import signal
 import subprocess
@@ -15,8 +16,13 @@ import pytest
 import torch
 
 from srpl_sumo.algos import ALGORITHMS, TOY_ENV_ID, PPOConfig, TrainConfig, load_policy, train
-from srpl_sumo.algos.core.trainer import (WALL_CLOCK_COLUMNS, Trainer, deterministic_progress, load_checkpoint,
-                                         make_learner)
+from srpl_sumo.algos.core.trainer import (
+    WALL_CLOCK_COLUMNS,
+    Trainer,
+    deterministic_progress,
+    load_checkpoint,
+    make_learner,
+)
 from srpl_sumo.cli import main
 
 
@@ -75,12 +81,13 @@ def test_progress_has_wall_clock_columns_that_continue_over_a_resume(tmp_path):
     assert set(WALL_CLOCK_COLUMNS) <= set(rows[0])
     epoch_s = [float(r["time/epoch_s"]) for r in rows]
     elapsed = [float(r["time/elapsed_s"]) for r in rows]
-    assert all(t > 0 for t in epoch_s) and all(b > a for a, b in zip(elapsed, elapsed[1:]))
+    assert all(t > 0 for t in epoch_s) and all(b > a for a, b in itertools.pairwise(elapsed))
     assert elapsed[-1] >= sum(epoch_s) - 1e-9  # the resumed part adds to the first run's time
     for r, t in zip(rows, epoch_s):
         assert float(r["charts/SPS"]) == pytest.approx(200 / t)
     assert not set(WALL_CLOCK_COLUMNS) & set(deterministic_progress(run).splitlines()[0].split(","))
-    timing = list(csv.DictReader(open(run / "timing.csv", newline="")))
+    with open(run / "timing.csv", newline="") as f:
+        timing = list(csv.DictReader(f))
     assert all(float(r["time/reset_s"]) > 0 and float(r["time/worker_cpu_s"]) > 0 for r in timing)
 
 

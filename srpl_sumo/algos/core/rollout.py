@@ -160,7 +160,7 @@ class Segment:
     episodes: list[Episode]
     seed: int
     timing: dict[str, float] = field(default_factory=dict)
-    """Wall-clock seconds inside the worker: `segment_s` (all of it), `reset_s` (env resets), `cpu_s` (its CPU)."""
+    """Seconds inside the worker: `segment_s` (all of it), `reset_s` (env resets), `cpu_s` (its CPU time)."""
 
 
 @dataclass(frozen=True)
@@ -264,11 +264,11 @@ class EpochStats:
 
     def timing_summary(self) -> dict[str, float]:
         """Where collection time went: the slowest segment, the mean resets per segment, the workers' CPU."""
-        seg = self.segment_timing
+        seg = [t for t in self.segment_timing if "segment_s" in t]
         if not seg:
             return {}
-        return {"time/segment_max_s": max(t.get("segment_s", 0.0) for t in seg),
-                "time/segment_mean_s": float(np.mean([t.get("segment_s", 0.0) for t in seg])),
+        return {"time/segment_max_s": max(t["segment_s"] for t in seg),
+                "time/segment_mean_s": float(np.mean([t["segment_s"] for t in seg])),
                 "time/reset_s": float(np.mean([t.get("reset_s", 0.0) for t in seg])),
                 "time/worker_cpu_s": float(sum(t.get("cpu_s", 0.0) for t in seg))}
 

@@ -264,7 +264,7 @@ class Trainer:
 
     # --- the loop ---------------------------------------------------------------------------------------
     def _log_epoch(self, buf: Any, stats: Any, info: dict, s2c: dict, jc: float, steps: int,
-                   times: tuple[float, float, float, float]) -> None:
+                   times: tuple[float, float, float, float], update_cpu_s: float) -> None:
         """The epoch's progress.csv row (metrics, then its wall-clock columns) and timing.csv row (the split)."""
         t0, t1, t2, t3 = times
         row: dict[str, Any] = {"epoch": self.epoch, "env_steps": self.env_steps, "costs/jc": jc,
@@ -282,7 +282,8 @@ class Trainer:
         self.rows.append(row)
         self.timing.append({"epoch": self.epoch, "env_steps": self.env_steps, "time/collect_s": t1 - t0,
                             "time/s2c_s": t2 - t1, "time/update_s": t3 - t2,
-                            "time/steps_per_s": steps / max(t3 - t0, 1e-9), **stats.timing_summary()})
+                            "time/steps_per_s": steps / max(t3 - t0, 1e-9), "time/update_cpu_s": update_cpu_s,
+                            **stats.timing_summary()})
 
     def run(self) -> Path:
         cfg = self.config
@@ -303,13 +304,14 @@ class Trainer:
                 buf, stats = self.collector.collect(per_env, seed=epoch_seed(cfg.seed, self.epoch))
                 t1 = time.perf_counter()
                 s2c = self.augmenter.update() if self.augmenter is not None else {}
-                t2 = time.perf_counter()
+                t2, cpu2 = time.perf_counter(), time.process_time()
                 jc = self.collector.jc
                 info = self.learner.update(buf.batch(self.learner.device), jc)
                 t3 = time.perf_counter()
+                update_cpu_s = time.process_time() - cpu2
                 self.epoch += 1
                 self.env_steps += per_env * n
-                self._log_epoch(buf, stats, info, s2c, jc, per_env * n, (t0, t1, t2, t3))
+                self._log_epoch(buf, stats, info, s2c, jc, per_env * n, (t0, t1, t2, t3), update_cpu_s)
                 _write_csv(self.run_dir / "progress.csv", self.rows)
                 _write_csv(self.run_dir / "timing.csv", self.timing)
                 if writer is not None:
