@@ -4,12 +4,14 @@ the same run, alternating, median of repeats; then the update time per epoch of 
 
     python benchmarks/bench_train.py [--scenarios PATH...] [--epoch-steps 4096] [--epochs 4] [--repeats 3]
                                      [--workers 2] [--algo ppo_lag] [--srpl] [--skip-update] [--device cpu]
+    python benchmarks/bench_train.py --profile [--profile-steps 2000]   # cProfile of one epoch, in-process
 
-Variants (PPOLag by default, [512, 256, 128] networks, `--workers` env worker processes, torch_threads 2):
-- "baseline: sequential update": the three networks' minibatch steps one after the other on one thread, torch
-  ops on two intra-op threads (the `srpl-sumo train` default before the threaded update);
+Variants (PPOLag by default, [512, 256, 128] networks, `--workers` env worker processes):
+- the baseline, "sequential update, 2 intra-op threads": the three networks' minibatch steps one after the
+  other, torch ops on two intra-op threads (what `srpl-sumo train` did before the threaded update);
+- "sequential update, 1 thread" (what the harness's cells do; the same floats as the threaded update);
 - "threaded update": the critics' steps on one thread each beside the actor's, single-threaded ops
-  (`Learner.critic_steps`; the same floats as torch_threads=1).
+  (`Learner.critic_steps`, `srpl-sumo train`'s default on two cores).
 Each run counts epochs 2..N (epoch 1 pays imports, SUMO starts and scenario preparation). The PPO family stops
 its passes over the epoch early on KL, so update time varies with the data: the mean passes are printed. CPU
 columns (the workers' CPU seconds per epoch, summed over workers, and the trainer process's during the update)
@@ -51,11 +53,13 @@ def raw_env_sps(args, workers: int, repeat: int) -> float:
         pool.close()
 
 
-VARIANTS = {"baseline: sequential update": 1, "threaded update": 2}
-"""Variant name -> the learner's update_threads (torch_threads is 2 in both)."""
+VARIANTS = {"baseline: sequential update, 2 intra-op threads": (2, 1), "sequential update, 1 thread": (1, 1),
+            "threaded update (update_threads 2)": (2, 2)}
+"""Variant name -> (torch_threads, the learner's update_threads)."""
+BASELINE = "baseline: sequential update, 2 intra-op threads"
 
 
-def end_to_end(args, workers: int, update_threads: int, algo: str) -> dict[str, float]:
+def end_to_end(args, workers: int, threads: tuple[int, int], algo: str) -> dict[str, float]:
     """Epochs 2..N of a real training run: steps/s end to end and of collection alone, and per epoch the
     collection, reset, update seconds, the update passes and the CPU seconds of workers and update."""
     from srpl_sumo.algos import TrainConfig
@@ -64,9 +68,9 @@ def end_to_end(args, workers: int, update_threads: int, algo: str) -> dict[str, 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = TrainConfig(algo=algo, env_kwargs=_env_kwargs(args), total_steps=args.epochs * args.epoch_steps,
                           steps_per_epoch=args.epoch_steps, num_workers=workers, device=args.device, seed=0,
-                          srpl=args.srpl, torch_threads=2)
+                          srpl=args.srpl, torch_threads=threads[0])
         trainer = Trainer(cfg, Path(tmp) / "run", progress=False)
-        trainer.learner.update_threads = update_threads
+        trainer.learner.update_threads = threads[1]
         run = trainer.run()
         timing = _rows(run / "timing.csv")[1:]
         progress = _rows(run / "progress.csv")[1:]
@@ -95,6 +99,35 @@ def _rows(path: Path) -> list[dict[str, float]]:
                 pass
         out.append(row)
     return out
+
+
+def profile(args) -> None:
+    """cProfile of one epoch in this process (one env): collection, then the update; the top entries of each."""
+    import cProfile
+    import pstats
+
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.trainer import Trainer
+
+    def show(prof: cProfile.Profile, what: str) -> None:
+        print(f"\n## profile: {what} ({args.profile_steps} steps, one in-process env; load average "
+              f"{os.getloadavg()[0]:.1f})")
+        pstats.Stats(prof, stream=sys.stdout).sort_stats("cumulative").print_stats(25)
+
+    cfg = TrainConfig(algo=args.algo, env_kwargs=_env_kwargs(args), total_steps=args.profile_steps,
+                      steps_per_epoch=args.profile_steps, device=args.device, seed=0, srpl=args.srpl)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(cfg, Path(tmp) / "run", progress=False)
+        try:
+            trainer.collector.collect(100, seed=1)  # imports, SUMO start, scenario preparation
+            prof = cProfile.Profile()
+            buf, _ = prof.runcall(trainer.collector.collect, args.profile_steps, 0)
+            show(prof, "collection")
+            prof = cProfile.Profile()
+            prof.runcall(trainer.learner.update, buf.batch(trainer.learner.device), trainer.collector.jc)
+            show(prof, "update")
+        finally:
+            trainer.workers.close()
 
 
 def update_times(args) -> dict[str, float]:
@@ -143,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--device", default="cpu")
     p.add_argument("--cache", default=str(ROOT / "sumo_nets"))
     p.add_argument("--skip-update", action="store_true")
+    p.add_argument("--profile", action="store_true", help="only profile one epoch (collection, update) in-process")
+    p.add_argument("--profile-steps", type=int, default=2000)
     args = p.parse_args(argv)
     try:
         import srpl_sumo.env  # noqa: F401
@@ -155,20 +190,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_train: scenarios not found: {', '.join(map(str, missing))}", file=sys.stderr)
         return 2
 
+    if args.profile:
+        profile(args)
+        return 0
     print(f"## where an epoch goes and end-to-end env steps/s ({'S-' if args.srpl else ''}{args.algo}, "
           f"{args.workers} workers, epochs 2-{args.epochs} of {args.epoch_steps} steps, hidden [512, 256, 128], "
-          f"torch threads 2, device {args.device}, median of {args.repeats}; load average "
+          f"device {args.device}, median of {args.repeats}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs at the start)")
     raw = statistics.median(raw_env_sps(args, args.workers, r) for r in range(args.repeats))
     runs: dict[str, list[dict[str, float]]] = {name: [] for name in VARIANTS}
     for _ in range(args.repeats):  # alternate, so that a change in the machine's load hits both alike
         for name, threads in VARIANTS.items():
             runs[name].append(end_to_end(args, args.workers, threads, args.algo))
+            print(f"  {name}: {runs[name][-1]['e2e']:.0f} steps/s end to end (load average "
+                  f"{os.getloadavg()[0]:.1f})", file=sys.stderr, flush=True)
     print("| update | collection s/epoch | of it env resets s (per worker) | update s/epoch | update passes "
           "| workers' CPU s/epoch | update CPU s/epoch | collection steps/s | end-to-end steps/s "
           "| ratio vs baseline | target 1,100 |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    base = statistics.median(r["e2e"] for r in runs["baseline: sequential update"])
+    base = statistics.median(r["e2e"] for r in runs[BASELINE])
     for name, rs in runs.items():
         med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
         print(f"| {name} | {med['collect_s']:.2f} | {med['reset_s']:.2f} | {med['update_s']:.2f} "
