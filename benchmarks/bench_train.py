@@ -83,6 +83,7 @@ def end_to_end(args, workers: int, threads: tuple[int, int], algo: str) -> dict[
     passes = [r["charts/update_passes"] for r in progress if "charts/update_passes" in r]
     return {"e2e": args.epoch_steps / (collect + update), "collect_sps": args.epoch_steps / collect,
             "collect_s": collect, "reset_s": per_epoch("time/reset_s"), "update_s": update,
+            "slowest_s": per_epoch("time/segment_max_s"), "mean_seg_s": per_epoch("time/segment_mean_s"),
             "worker_cpu_s": per_epoch("time/worker_cpu_s"), "update_cpu_s": per_epoch("time/update_cpu_s"),
             "passes": statistics.mean(passes) if passes else float("nan")}
 
@@ -204,14 +205,16 @@ def main(argv: list[str] | None = None) -> int:
             runs[name].append(end_to_end(args, args.workers, threads, args.algo))
             print(f"  {name}: {runs[name][-1]['e2e']:.0f} steps/s end to end (load average "
                   f"{os.getloadavg()[0]:.1f})", file=sys.stderr, flush=True)
-    print("| update | collection s/epoch | of it env resets s (per worker) | update s/epoch | update passes "
+    print("| update | collection s/epoch | slowest / mean worker s | of it env resets s (per worker) "
+          "| update s/epoch | update passes "
           "| workers' CPU s/epoch | update CPU s/epoch | collection steps/s | end-to-end steps/s "
           "| ratio vs baseline | target 1,100 |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     base = statistics.median(r["e2e"] for r in runs[BASELINE])
     for name, rs in runs.items():
         med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
-        print(f"| {name} | {med['collect_s']:.2f} | {med['reset_s']:.2f} | {med['update_s']:.2f} "
+        print(f"| {name} | {med['collect_s']:.2f} | {med['slowest_s']:.2f} / {med['mean_seg_s']:.2f} "
+              f"| {med['reset_s']:.2f} | {med['update_s']:.2f} "
               f"| {med['passes']:.1f} | {med['worker_cpu_s']:.2f} | {med['update_cpu_s']:.2f} "
               f"| {med['collect_sps']:.0f} | {med['e2e']:.0f} | {med['e2e'] / base:.2f} "
               f"| {'met' if med['e2e'] >= 1100 else 'not met'} |", flush=True)
