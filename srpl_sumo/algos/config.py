@@ -196,9 +196,11 @@ class TrainConfig:
     device: str = "cpu"
     """Torch device of the networks ("cpu" or "cuda"); environments always run on CPU."""
     torch_threads: int = 1
-    """Intra-op threads of torch in the trainer process (0: torch's default). One by default, as the harness
-    runs one training cell per core; `srpl-sumo train` takes two where there are two cores (the measured
-    gain, `benchmarks/bench_train.py`, is in DESIGN.md)."""
+    """Threads of the update in the trainer process (0: one per core). One by default, as the harness runs one
+    training cell per core; `srpl-sumo train` takes two where there are two cores. With 2+ on the CPU the
+    critics' minibatch steps run on their own threads beside the actor's with single-threaded torch ops
+    (`Learner.critic_steps`): the same floats as 1; torch's intra-op threads are set to this number outside
+    those steps (the TRPO family's actor step). Measured: benchmarks/bench_train.py, DESIGN.md."""
     hidden_sizes: tuple[int, ...] = (512, 256, 128)
     """Hidden widths of actor and both critics (study: [512, 256, 128])."""
     activation: str = "tanh"
