@@ -152,13 +152,13 @@ class ScenarioDrivingEnv(gym.Env):
     use and kept in memory. `reset(options={"scenario_index": i})` picks a scenario.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
     def __init__(self, scenarios: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
                  synthetic: str | None = None, synthetic_count: int = 20, synthetic_seed: int = 0,
                  traffic: str = "reactive", sampling: str = "random", config: DrivingConfig | None = None,
                  scenario_objects: Sequence[Scenario] | None = None, cache_root: str | os.PathLike = "sumo_nets",
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, render_config: Any = None) -> None:
         if traffic not in TRAFFIC_MODES:
             raise ValueError(f"traffic: must be one of {TRAFFIC_MODES}, got {traffic!r}")
         if sampling not in SAMPLINGS:
@@ -167,7 +167,16 @@ class ScenarioDrivingEnv(gym.Env):
         self.traffic_mode = traffic
         self.sampling = sampling
         self.cache_root = Path(cache_root)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
+        self.render_config = render_config  # srpl_sumo.env.render.RenderConfig (size, scale, lidar); None: defaults
+        self.render_extras: dict[str, Any] = {}  # overlay: "s2c" (an SRPL agent's S2C distribution), short scalars
+        self._renderer = None
+        if render_mode == "human":
+            from .render import show_after_steps
+
+            show_after_steps(self)
         self._sources = _scenario_sources(scenarios, synthetic, synthetic_count, synthetic_seed, scenario_objects)
         if not self._sources:
             raise ValueError("scenarios: no scenario given (pass scenarios=, synthetic= or scenario_objects=)")
@@ -349,8 +358,31 @@ class ScenarioDrivingEnv(gym.Env):
         return float(min(self._s_max_m / prep.reference.length_m, 1.0))
 
     def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
         self.session.close()
         super().close()
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        """The bird's-eye frame (H, W, 3) uint8 (`rgb_array`), or that frame shown in a window (`human`)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: make the env with render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            from .render import EnvRenderer  # lazy: Pillow only when frames are drawn
+
+            self._renderer = EnvRenderer(self.render_mode, self.render_config, self.metadata["render_fps"])
+        return self._renderer.render(self.render_state())
+
+    def render_state(self) -> dict[str, Any] | None:
+        """What a frame of the current step shows, read from the episode (the renderer's only view of the env)."""
+        if self.prep is None:
+            return None
+        return {"prep": self.prep, "ego": self.ego.state, "step": self.t, "log_step": self.prep.first_step + self.t,
+                "traffic": self.traffic, "sumo_running": self._use_sumo and self.session.started,
+                "episode": dict(self._ep), "route_completion": self.route_completion, "reference_s_m": self._s_m,
+                "waypoint_offsets_m": self._wp_offsets, "lidar": self.lidar, "extras": self.render_extras}
 
     # ------------------------------------------------------------------ internals
     def _replay_pose(self, t: int) -> EgoState:
