@@ -12,6 +12,9 @@ cold: both medians are shown. Last, two workers vs one, wall-clock (only meaning
 the load average is printed with it): through `EnvWorkers`, where each worker runs a whole job of
 `--worker-steps` steps on its own (what training does), and through the lockstep vector env (random
 and expert policies; every step waits for the slowest worker and pays a pipe round trip).
+Render rows (`render_mode="rgb_array"`, 400 x 400): frames/s of `env.render()` (CPU time) along expert drives
+of the real sets, without and with lidar beams, against the env step measured in the same run
+(`--render-only` runs just these rows).
 """
 
 from __future__ import annotations
@@ -92,8 +95,13 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--worker-steps", type=int, default=3000, help="steps per worker job in the scaling rows")
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
+    ap.add_argument("--render-only", action="store_true", help="only the render rows")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
+    if args.render_only:
+        render = _render_rows(args)
+        print(json.dumps({"render": render}, indent=2) if args.json else _render_table(render))
+        return 0
     from srpl_sumo.env.driving_env import DrivingConfig, ScenarioDrivingEnv
 
     rows = []
@@ -113,8 +121,9 @@ def main() -> int:
                 env.close()
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     scaling = _two_vs_one(args)
+    render = _render_rows(args)
     if args.json:
-        print(json.dumps({"rows": rows, "peak_rss_mb": peak_rss_mb, "workers": scaling}, indent=2))
+        print(json.dumps({"rows": rows, "peak_rss_mb": peak_rss_mb, "workers": scaling, "render": render}, indent=2))
         return 0
     print("| set | traffic | policy | steps/s (CPU, with resets) | steps/s (wall) | steps/s (CPU, steps only) | "
           "steps/episode | reset ms (CPU) | cold / warm reset ms | warm share | SUMO ms | sensors+reward ms "
@@ -135,7 +144,50 @@ def main() -> int:
         key = ("vec_" if how.startswith("vector") else "jobs_") + policy
         one, two = scaling[f"{key}_one"], scaling[f"{key}_two"]
         print(f"| {how} | {policy.removesuffix('_blas')} | {one:.0f} | {two:.0f} | {two / one:.2f} |")
+    print("\n" + _render_table(render))
     return 0
+
+
+def _render_rows(args) -> list[dict]:
+    """CPU time per `render()` (400 x 400) and per env step along expert drives (reactive), median of repeats."""
+    from srpl_sumo.env.driving_env import ScenarioDrivingEnv
+    from srpl_sumo.env.render import RenderConfig
+
+    rows = []
+    for set_name in ("womd", "nuscenes"):
+        for lidar in (False, True):
+            env = ScenarioDrivingEnv(traffic="reactive", cache_root=args.cache_root, config=_config("expert"),
+                                     render_mode="rgb_array", render_config=RenderConfig(400, 0.2, lidar=lidar),
+                                     sampling="sequential", **_sets()[set_name])
+            reps = []
+            for r in range(args.repeats):
+                env.reset(seed=r)
+                env.render()  # the static layer of the scenario: once per scenario, outside the timing
+                frame_s = step_s = 0.0
+                for k in range(args.steps):
+                    t = time.process_time()
+                    _, _, term, trunc, _ = env.step(np.zeros(2))
+                    t1 = time.process_time()
+                    env.render()
+                    frame_s += time.process_time() - t1
+                    step_s += t1 - t
+                    if term or trunc:
+                        env.reset()
+                        env.render()
+                reps.append((args.steps / frame_s, 1e3 * step_s / args.steps))
+            env.close()
+            fps, step_ms = float(np.median([a for a, _ in reps])), float(np.median([b for _, b in reps]))
+            rows.append({"set": set_name, "lidar": lidar, "frames_per_s": fps, "frame_ms": 1e3 / fps,
+                         "step_ms": step_ms, "frame_over_step": (1e3 / fps) / step_ms})
+    return rows
+
+
+def _render_table(rows: list[dict]) -> str:
+    lines = ["render (rgb_array, 400 x 400, expert, reactive; CPU time, the first frame of each scenario excluded):",
+             "| set | lidar beams | frames/s | ms/frame | env step ms | frame / step |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r['set']} | {'yes' if r['lidar'] else 'no'} | {r['frames_per_s']:.0f} | {r['frame_ms']:.2f} | "
+              f"{r['step_ms']:.2f} | {r['frame_over_step']:.2f} |" for r in rows]
+    return "\n".join(lines)
 
 
 def _two_vs_one(args) -> dict:
