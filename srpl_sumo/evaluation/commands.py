@@ -16,7 +16,23 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cache-root", default="sumo_nets")
     p.add_argument("--out", required=True, help="CSV file, one row per episode")
+    p.add_argument("--video", metavar="DIR", default=None,
+                   help="also write the first episodes as videos (MP4, or GIF without ffmpeg) into DIR")
+    p.add_argument("--video-episodes", metavar="N", type=int, default=5, help="episodes recorded with --video")
+    p.add_argument("--video-format", choices=("mp4", "gif"), default=None, help="default: mp4 where ffmpeg exists")
     p.set_defaults(func=_evaluate)
+
+    w = subparsers.add_parser("watch", help="drive one scenario in sumo-gui: expert, random or a checkpoint")
+    w.add_argument("--policy", required=True, help="expert | random | path to a policy checkpoint (.pt)")
+    w.add_argument("--scenario", required=True, help="one scenario file")
+    w.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--cache-root", default="sumo_nets")
+    w.add_argument("--delay", type=float, default=100.0, help="sumo-gui delay per step in ms (100: real time)")
+    w.add_argument("--steps", type=int, default=None, help="stop after this many steps (default: the episode)")
+    w.add_argument("--screenshot", default=None, help="save the sumo-gui view at the end to this image file")
+    w.add_argument("--quit", action="store_true", help="close sumo-gui at the end (default: it stays open)")
+    w.set_defaults(func=_watch)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -43,13 +59,18 @@ def _evaluate(args: argparse.Namespace) -> int:
         if not Path(s).exists():
             print(f"{s}: --scenarios: no such file or folder", file=sys.stderr)
             return 2
+    if args.video_episodes < 0:
+        print(f"--video-episodes: must be >= 0, got {args.video_episodes}", file=sys.stderr)
+        return 2
     df = evaluate_policy(policy, args.scenarios, traffic=args.traffic, episodes=args.episodes,
-                         noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root)
+                         noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root, video_dir=args.video,
+                         video_episodes=args.video_episodes, video_format=args.video_format)
     out = Path(args.out)
     atomic_write(out, lambda p: df.to_csv(p, index=False))
     atomic_write_json(out.with_suffix(out.suffix + ".meta.json"), {
         "command": "evaluate", "policy": str(args.policy), "scenarios": [str(s) for s in args.scenarios],
         "traffic": args.traffic, "episodes": args.episodes, "noise_sigma": args.noise, "seed": args.seed,
+        "video": args.video, "video_episodes": args.video_episodes if args.video else None,
         "versions": versions()})
     failed = df["simulation_error"].fillna("").astype(str).str.len() > 0
     print(summary_table(df[~failed]))
@@ -58,6 +79,36 @@ def _evaluate(args: argparse.Namespace) -> int:
         for msg in df.loc[failed, "simulation_error"].astype(str).head(10):
             print(f"  {msg}", file=sys.stderr)
     print(f"wrote {out} ({len(df)} episodes)")
+    if args.video and "video" in df:
+        print(f"wrote {int(df['video'].notna().sum())} video(s) to {args.video}")
+    return 0
+
+
+def _watch(args: argparse.Namespace) -> int:
+    import sys
+
+    from ..env.render import display_available
+    from ..sim.session import SimulationError
+    from .watch import NO_DISPLAY, load_watch_policy, watch
+
+    if not display_available():
+        print(NO_DISPLAY, file=sys.stderr)
+        return 2
+    if not Path(args.scenario).is_file():
+        print(f"{args.scenario}: --scenario: no such file", file=sys.stderr)
+        return 2
+    try:
+        policy = load_watch_policy(args.policy)
+        result = watch(policy, args.scenario, traffic=args.traffic, seed=args.seed, cache_root=args.cache_root,
+                       delay_ms=args.delay, max_steps=args.steps, screenshot=args.screenshot, quit_on_end=args.quit)
+    except (ValueError, SimulationError, FileNotFoundError) as e:
+        print(" ".join(str(e).split()), file=sys.stderr)
+        return 2
+    keys = ("scenario_id", "reward", "cost", "route_completion", "success", "out_of_road", "length")
+    print(" ".join(f"{k}={result[k]:.3g}" if isinstance(result.get(k), float) else f"{k}={result.get(k)}"
+                   for k in keys if k in result))
+    if "screenshot" in result:
+        print(f"wrote {result['screenshot']}")
     return 0
 
 
