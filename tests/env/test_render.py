@@ -137,3 +137,19 @@ def test_s2c_overlay_is_drawn(synthetic, tmp_path):
     top_right = (slice(0, 60), slice(250, 400))
     assert not np.array_equal(plain[top_right], with_bars[top_right])
     env.close()
+
+
+def test_human_mode_opens_a_window_under_xvfb(synthetic, tmp_path, monkeypatch):
+    pytest.importorskip("tkinter")  # Python built without Tk: the one-line message path (tested above)
+    from xvfb_display import xvfb_display
+
+    with xvfb_display() as display:
+        monkeypatch.setenv("DISPLAY", display)
+        env = ScenarioDrivingEnv(scenario_objects=synthetic, cache_root=tmp_path, render_mode="human")
+        env.reset(seed=0)
+        for _ in range(3):
+            env.step(np.zeros(2))
+        window = env._renderer.window
+        assert not window.disabled and window._root is not None
+        assert window._root.winfo_exists() and window._photo.width() == 400
+        env.close()
