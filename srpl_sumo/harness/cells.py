@@ -295,9 +295,13 @@ def _eval_cell_run(p: Mapping[str, Any], run_dir: Path, out: Path, context: Mapp
     split = read_split(run_dir, p["dataset"])
     scenarios = split["val"][: int(p["count"])]
     policy = "expert" if p["agent"] == "expert" else _load_agent(run_dir, p["train_cell"])
+    n_videos = int(context.get("video_episodes", 2)) if float(p["sigma"]) == 0.0 else 0  # clips for the report
     df = evaluate_policy(policy, scenarios, traffic=p["traffic"], episodes=None, noise_sigma=float(p["sigma"]),
                          seed=int(p["seed"]), cache_root=_cache_root(context),
-                         progress=bool(context.get("cell_progress", False)))
+                         progress=bool(context.get("cell_progress", False)),
+                         video_dir=out / "videos" if n_videos else None, video_episodes=n_videos)
+    if "video" in df:  # paths relative to the run directory, as the report reads them
+        df["video"] = [f"cells/{out.name}/videos/{v}" if isinstance(v, str) and v else "" for v in df["video"]]
     broken = df["scenario_id"].isna() | (df["scenario_id"].astype(str) == "") | df["reward"].isna()
     if broken.all():
         errors = df.get("simulation_error", pd.Series(["?"])).astype(str)

@@ -130,6 +130,9 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
         path = tables_dir / "episodes.csv"
         atomic_write_text(path, episodes.to_csv(index=False))
         written["episodes"] = path
+        from srpl_sumo.report.videos import write_report_clips  # Pillow/imageio only where videos exist
+
+        written["videos"] = write_report_clips(episodes, run_dir, run_dir / "videos", titles)
 
     rob_ds = spec.datasets[0]
     rob_count = min(spec.robustness_scenarios, rob_ds.val_count)
@@ -225,7 +228,8 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
                 "Per-episode results": files("episodes"),
                 "Training curves": files("training_plots"),
                 "Robustness": files("robustness_plot"),
-                "Action-output stabilisation": files("stabilisation_plots")}
+                "Action-output stabilisation": files("stabilisation_plots"),
+                "Episode clips (Expert; best and worst agent, baseline and SRPL side by side)": files("videos")}
     inline = {"Table I (in-distribution)": written["table_i"]["md"]}
     if "table_ii" in written:
         inline["Table II (zero-shot cross-dataset)"] = written["table_ii"]["md"]

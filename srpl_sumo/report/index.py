@@ -40,7 +40,7 @@ def write_index(run_dir: Path, *, title: str, config: Mapping[str, Any], version
         lines += [f"## {heading}", ""]
         for path in paths:
             rel = _rel(path, run_dir)
-            if Path(path).suffix == ".png":
+            if Path(path).suffix in (".png", ".gif"):
                 lines.append(f"- [{Path(path).name}]({rel})  ")
                 lines.append(f"  ![{Path(path).stem}]({rel})")
             else:
