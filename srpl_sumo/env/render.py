@@ -231,7 +231,9 @@ class FrameRenderer:
             draw.ellipse([x - 2, y - 2, x + 2, y + 2], fill=WAYPOINT)
         frame = np.array(img)
         if cfg.overlay:
-            self._overlay(frame, state, bool(hit.any()))
+            drivable = getattr(prep.converted, "drivable", None)
+            off_road = drivable is not None and not bool(drivable.contains(ego_box).all())
+            self._overlay(frame, state, bool(hit.any()), off_road)
         return frame
 
     def _draw_lidar(self, draw: ImageDraw.ImageDraw, state: Mapping[str, Any], corners: np.ndarray, to_frame) -> None:
@@ -244,7 +246,7 @@ class FrameRenderer:
         for end, d in zip(to_frame(ends), dist):
             draw.line([origin, tuple(end)], fill=LIDAR_HIT if d < rng else LIDAR_FREE, width=1)
 
-    def _overlay(self, frame: np.ndarray, state: Mapping[str, Any], crash: bool) -> None:
+    def _overlay(self, frame: np.ndarray, state: Mapping[str, Any], crash: bool, off_road: bool) -> None:
         ep, step = state["episode"], int(state["step"])
         key = id(state["prep"])
         reward, cost = float(ep.get("reward", 0.0)), float(ep.get("cost", 0.0))
@@ -256,14 +258,13 @@ class FrameRenderer:
                  f"reward {reward:7.1f}" + (f" ({d_reward:+.2f})" if d_reward is not None else ""),
                  f"cost {cost:5.1f}" + (f" ({d_cost:+.0f})" if d_cost is not None else ""),
                  f"RC {100.0 * float(state['route_completion']):3.0f} %"]
-        if crash:
-            lines.append("CRASH")
+        lines += ["CRASH"] * crash + ["OFF ROAD"] * off_road
         lines += [f"{k} {v}" for k, v in state.get("extras", {}).items() if k != "s2c" and np.isscalar(v)]
         _darken(frame, 0, 0, 150, 8 + 14 * len(lines))
         img = Image.fromarray(frame)
         draw = ImageDraw.Draw(img)
         for i, text in enumerate(lines):
-            draw.text((5, 4 + 14 * i), text, fill=(255, 80, 80) if text == "CRASH" else (240, 240, 240),
+            draw.text((5, 4 + 14 * i), text, fill=(255, 80, 80) if text in ("CRASH", "OFF ROAD") else (240, 240, 240),
                       font=self._font)
         s2c = state.get("extras", {}).get("s2c")
         if s2c is not None:

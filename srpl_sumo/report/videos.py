@@ -100,25 +100,26 @@ def write_report_clips(episodes: pd.DataFrame, run_dir: str | os.PathLike, out_d
     for dataset in dict.fromkeys(df["eval_dataset"].astype(str)):
         here = df[df["eval_dataset"].astype(str) == dataset]
         title = (titles or {}).get(dataset, dataset)
-        jobs: list[tuple[str, Any]] = []
         expert = _recorded(here[here["agent"] == "Expert"])
         if len(expert):
             row = expert.iloc[0]
-            jobs.append(("expert", lambda row=row: compose_clip(
-                [(run_dir / str(row["video"]), f"Expert ({title}): {episode_outcome(row)}")],
-                out_dir / f"{safe_name(dataset)}_expert_{safe_name(row['scenario_id'])}")))
+            _keep(written, compose_clip, [(run_dir / str(row["video"]), f"Expert ({title}): {episode_outcome(row)}")],
+                  out_dir / f"{safe_name(dataset)}_expert_{safe_name(row['scenario_id'])}")
         agents = here[(here["agent"] != "Expert") & (here["train_dataset"].astype(str) == dataset)]
         if len(agents):  # agents = algorithm x variant; the clip shows the picked agent's algorithm, both variants
             means = agents.groupby(["algo", "srpl"])["reward"].mean().sort_values()
             best, worst = means.index[-1][0], means.index[0][0]
             picks = [("best", best), ("worst", worst)] if worst != best else [("best-and-worst", best)]
             for tag, algo in picks:
-                jobs.append((tag, lambda algo=algo, tag=tag: _pair_clip(agents, algo, run_dir, out_dir, tag, dataset)))
-        for _, job in jobs:
-            try:
-                path = job()
-            except (OSError, ValueError, RuntimeError, KeyError):
-                continue  # a missing or unreadable video: the other clips still come
-            if path is not None:
-                written.append(path)
+                _keep(written, _pair_clip, agents, algo, run_dir, out_dir, tag, dataset)
     return written
+
+
+def _keep(written: list[Path], make, *args: Any) -> None:
+    """Append the clip `make(*args)` writes; a missing or unreadable video only drops that clip."""
+    try:
+        path = make(*args)
+    except (OSError, ValueError, RuntimeError, KeyError):
+        return
+    if path is not None:
+        written.append(path)
