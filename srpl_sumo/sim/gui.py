@@ -148,13 +148,13 @@ class GuiSession:
 
     def screenshot(self, path: str | os.PathLike, width: int | None = None, height: int | None = None,
                    timeout_s: float = 10.0) -> Path:
-        """Save the GUI view as an image; SUMO draws it at the next step, which this call makes."""
+        """Save the GUI view (the window's size unless given) as an image; SUMO draws it at the next step,
+        which this call makes."""
         path = Path(path).resolve()
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.exists():
             path.unlink()
-        w, h = width or self.window_size[0], height or self.window_size[1]
-        self.sumo.gui.screenshot(VIEW, str(path), w, h)
+        self.sumo.gui.screenshot(VIEW, str(path), width or -1, height or -1)  # -1: the view's own size
         self.step()
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline and not (path.exists() and path.stat().st_size > 0):
