@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -349,13 +350,14 @@ NO_DISPLAY_MESSAGE = ("render_mode='human': no display (DISPLAY is not set), so 
 
 
 class HumanWindow:
-    """A Tk window that shows each frame; without a display it says so once (one line on stderr)."""
+    """A Tk window that shows each frame at the env's rate; without a display it says so once (one line on stderr)."""
 
     def __init__(self, fps: float) -> None:
         self.fps = fps
         self._root = None
         self._label = None
         self._photo = None
+        self._due = 0.0
         self.disabled = False
 
     def show(self, frame: np.ndarray) -> None:
@@ -367,6 +369,10 @@ class HumanWindow:
 
         self._photo = ImageTk.PhotoImage(Image.fromarray(frame))
         self._label.configure(image=self._photo)
+        wait = self._due - time.monotonic()  # at most `fps` frames a second: the episode in real time
+        if wait > 0:
+            time.sleep(wait)
+        self._due = max(time.monotonic(), self._due) + 1.0 / self.fps
         self._root.update()
 
     def _open(self) -> bool:
