@@ -11,7 +11,7 @@ from srpl_sumo.harness.spec import ALL_ALGOS, PRESETS, DatasetSpec, MatrixSpec
 def __getattr__(name: str) -> Any:
     """`build_report` (matplotlib, scipy) loads on first use, so cell workers start light."""
     if name == "build_report":
-        from srpl_sumo.harness.collect import build_report
+        from srpl_sumo.harness.report_builder import build_report
 
         return build_report
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -102,7 +102,7 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
         context = {"cache_root": str(Path(cache_root).resolve())}
         _schedule(all_cells, done, out, backend, cell_fn, context, result, progress, on_event)
         if report:
-            from srpl_sumo.harness.collect import build_report
+            from srpl_sumo.harness.report_builder import build_report
 
             result.report = build_report(spec, out, wall_s=time.perf_counter() - t0, failed=result.failed)
     finally:

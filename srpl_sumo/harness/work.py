@@ -1,0 +1,118 @@
+"""What each cell kind computes, on its typed parameters (the data cell is in `data_cell.py`).
+
+Every function reads its inputs from the run directory (the cells it depends on) and writes its outputs
+atomically under its own cell directory; `run_cell` then writes `done.json`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from srpl_sumo.harness.cells import Cell, _resolve, read_done, read_observations, read_split
+from srpl_sumo.harness.data_cell import cache_root, data_cell
+from srpl_sumo.harness.params import EvalParams, ObsParams, StabParams, TrainParams
+from srpl_sumo.utils.io import atomic_write_json, atomic_write_text
+
+
+def execute(cell: Cell, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    """The real cells: dispatch on kind."""
+    import torch
+
+    torch.set_num_threads(1)  # the same arithmetic in every backend, one core per cell
+    kinds = {"data": data_cell, "train": train_cell, "eval": eval_cell, "obs": obs_cell, "stab": stab_cell}
+    if cell.kind not in kinds:
+        raise ValueError(f"{cell.cell_id}: kind: unknown cell kind {cell.kind!r}")
+    return kinds[cell.kind](cell.typed(), run_dir, out, context)
+
+
+def train_cell(p: TrainParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    from srpl_sumo.algos import TrainConfig, train
+
+    split = read_split(run_dir, p.dataset)
+    config = TrainConfig(algo=p.algo, srpl=bool(p.srpl), seed=int(p.seed), total_steps=int(p.total_steps),
+                         steps_per_epoch=int(p.steps_per_epoch), num_workers=int(p.num_workers),
+                         hidden_sizes=tuple(p.hidden_sizes),
+                         env_kwargs={"scenarios": split["train"], "traffic": p.traffic,
+                                     "cache_root": cache_root(context)},
+                         **dict(p.overrides or {}))
+    run = Path(train(config, out / "run", progress=bool(context.get("cell_progress", False))))
+    final = run / "final.pt"
+    if not final.is_file():
+        raise RuntimeError(f"{run}: final.pt: training finished without a final checkpoint")
+    return {"run_dir": run.relative_to(run_dir).as_posix(), "checkpoint": final.relative_to(run_dir).as_posix(),
+            "progress": (run / "progress.csv").relative_to(run_dir).as_posix()}
+
+
+def _load_agent(run_dir: Path, train_cell_id: str):
+    from srpl_sumo.algos import load_policy
+
+    return load_policy(_resolve(run_dir, read_done(run_dir, train_cell_id)["result"]["checkpoint"]))
+
+
+def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    from srpl_sumo.evaluation.episodes import evaluate_policy
+    from srpl_sumo.evaluation.summary import check_episodes
+
+    split = read_split(run_dir, p.dataset)
+    scenarios = split["val"][: int(p.count)]
+    policy = "expert" if p.train_cell is None else _load_agent(run_dir, p.train_cell)
+    df = evaluate_policy(policy, scenarios, traffic=p.traffic, episodes=None, noise_sigma=float(p.sigma),
+                         seed=int(p.seed), cache_root=cache_root(context),
+                         progress=bool(context.get("cell_progress", False)))
+    broken = df["scenario_id"].isna() | (df["scenario_id"].astype(str) == "") | df["reward"].isna()
+    if broken.all():
+        errors = df.get("simulation_error", pd.Series(["?"])).astype(str)
+        raise RuntimeError(f"{out.name}: no episode could be run (first error: {errors.iloc[0]})")
+    df = df[~broken].reset_index(drop=True)  # pairing by scenario_id drops the missing ones from the tests
+    check_episodes(df, f"{out.name}/episodes.csv")
+    atomic_write_text(out / "episodes.csv", df.to_csv(index=False))
+    return {"episodes": len(df), "failed_episodes": int(broken.sum()), "val_hash": split["val_hash"]}
+
+
+def obs_cell(p: ObsParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    """Observations along the Expert's (log-replay) drives through the validation scenarios, sampled evenly."""
+    from srpl_sumo.env.driving_env import DrivingConfig, ScenarioDrivingEnv
+
+    split = read_split(run_dir, p.dataset)
+    env = ScenarioDrivingEnv(scenarios=split["val"], traffic=p.traffic, sampling="sequential",
+                             config=DrivingConfig(ego_control="log_replay"), cache_root=cache_root(context))
+    per_scenario: list[np.ndarray] = []
+    try:
+        for i in range(env.num_scenarios):
+            obs, _ = env.reset(seed=int(p.seed) + i, options={"scenario_index": i})
+            seen = [obs]
+            done = False
+            while not done:
+                obs, _, terminated, truncated, _ = env.step(np.zeros(2, dtype=np.float32))
+                seen.append(obs)
+                done = terminated or truncated
+            per_scenario.append(np.stack(seen))
+    finally:
+        env.close()
+    rng = np.random.default_rng(int(p.seed))
+    take = np.array_split(np.arange(int(p.count)), len(per_scenario))
+    chosen = [rows[np.sort(rng.choice(len(rows), size=len(t), replace=len(rows) < len(t)))]
+              for rows, t in zip(per_scenario, take) if len(t)]
+    observations = np.concatenate(chosen).astype(np.float32)
+    atomic_write_json(out / "observations.json", {"observations": observations.round(7).tolist()})
+    return {"observations": len(observations)}
+
+
+def stab_cell(p: StabParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    from srpl_sumo.evaluation.analysis import action_stabilisation
+
+    policy = _load_agent(run_dir, p.train_cell)
+    obs = read_observations(run_dir, p.dataset)
+    results = {}
+    for sigma in p.sigmas:
+        r = action_stabilisation(policy, obs, float(sigma), repeats=int(p.repeats), seed=int(p.seed))
+        results[f"{float(sigma):g}"] = {"sigma": r.sigma, "clean": r.clean.round(7).tolist(),
+                                        "noisy": r.noisy.round(7).tolist(),
+                                        "deviation_var": r.deviation_var.tolist(), "total_var": r.total_var}
+    atomic_write_json(out / "stabilisation.json", results)
+    return {"sigmas": list(results)}
