@@ -92,8 +92,15 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--worker-steps", type=int, default=3000, help="steps per worker job in the scaling rows")
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
+    ap.add_argument("--scaling", action="store_true",
+                    help="only: step time against vehicles in the scene (bench_env_scaling.py)")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
+    if args.scaling:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from bench_env_scaling import run as run_scaling
+
+        return run_scaling(args)
     from srpl_sumo.env.driving_env import DrivingConfig, ScenarioDrivingEnv
 
     rows = []

@@ -45,9 +45,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="parallel cells (local: processes; ray with no address: CPUs); "
                                                "default: all cores")
     p.add_argument("--ray-address", help="address of a running Ray cluster (e.g. auto or ray://host:10001)")
+    p.add_argument("--shared-run-dir", action="store_true",
+                   help="ray: the run directory is on storage every node sees (default: cell files travel through "
+                        "Ray to this machine's run directory; each node keeps its own conversion cache)")
     p.add_argument("--cache", type=Path, default=Path("sumo_nets"), help="network conversion cache (default: sumo_nets)")
+    p.add_argument("--data-jobs", type=int, default=1, metavar="N",
+                   help="processes converting a data cell's scenarios (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--plan", action="store_true", help="print cells, env steps, throughput, estimated wall time "
+                                                       "and disk, then stop (runs nothing)")
+    p.add_argument("--cpus", type=int, metavar="N", help="with --plan: also estimate a Ray cluster of N CPUs")
+    p.add_argument("--recalibrate", action="store_true",
+                   help="with --plan: measure throughput again instead of using the saved calibration")
     return p
+
+
+CALIBRATION = Path("reports") / "calibration.json"
+"""Where --plan keeps its measured throughput, per network size and algorithm settings."""
+
+
+def print_plan(spec: MatrixSpec, args: argparse.Namespace) -> int:
+    """--plan: nothing is run but a short calibration (when none is saved for these settings)."""
+    from srpl_sumo.harness.plan import format_plan, load_or_calibrate, make_plan
+
+    if args.cpus is not None and args.cpus < 1:
+        print("error: --cpus: must be >= 1", file=sys.stderr)
+        return 2
+    throughput = load_or_calibrate(spec, CALIBRATION, fresh=args.recalibrate)
+    local = args.workers if args.backend == "local" and args.workers else None
+    print(format_plan(spec, make_plan(spec, throughput, local_cpus=local, cluster_cpus=args.cpus,
+                                      data_jobs=args.data_jobs)))
+    return 0
 
 
 def resolve_spec(args: argparse.Namespace) -> MatrixSpec:
@@ -74,11 +102,14 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if args.plan:
+        return print_plan(spec, args)
     out = args.out or Path("reports") / run_name(spec)
     try:
-        backend = make_backend(args.backend, args.workers, args.ray_address)
+        backend = make_backend(args.backend, args.workers, args.ray_address, shared_dir=args.shared_run_dir)
         t0 = time.perf_counter()
-        result = run_matrix(spec, out, backend, cache_root=args.cache, progress=not args.no_progress)
+        result = run_matrix(spec, out, backend, cache_root=args.cache, progress=not args.no_progress,
+                            data_jobs=args.data_jobs)
     except (ValueError, RuntimeError, RunLockedError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

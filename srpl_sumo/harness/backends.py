@@ -1,8 +1,9 @@
 """Where cells run: a local process pool (default) or Ray tasks (a cluster, or a local Ray instance).
 
 Both run the same `run_cell` on the same cell objects and gather the same small result dicts; cells
-communicate only through files under the run directory, so the tables do not depend on the backend
-(on a cluster the run directory must be on storage every node sees).
+communicate only through files under the run directory, so the tables do not depend on the backend.
+On a Ray cluster those files travel through Ray to the driver's run directory (`transfer.py`), or,
+with `shared_dir=True`, every node writes the run directory on shared storage.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ class Backend(Protocol):
 
     def start(self) -> None: ...
     def submit(self, fn: Callable[..., dict[str, Any]], *args: Any, cpus: int = 1) -> Any: ...
-    def wait_any(self, handles: list[Any]) -> list[Any]: ...
+    def wait_any(self, handles: list[Any], timeout: float | None = None) -> list[Any]: ...
     def result(self, handle: Any) -> dict[str, Any]: ...
     def close(self) -> None: ...
 
@@ -69,8 +70,8 @@ class LocalBackend:
             self._restart()
             return self._pool.submit(fn, *args)
 
-    def wait_any(self, handles: list[cf.Future]) -> list[cf.Future]:
-        done, _ = cf.wait(handles, return_when=cf.FIRST_COMPLETED)
+    def wait_any(self, handles: list[cf.Future], timeout: float | None = None) -> list[cf.Future]:
+        done, _ = cf.wait(handles, timeout=timeout, return_when=cf.FIRST_COMPLETED)
         return list(done)
 
     def result(self, handle: cf.Future) -> dict[str, Any]:
@@ -96,17 +97,26 @@ class RayBackend:
     """One Ray task per cell. `address=None` starts a local Ray instance (`num_cpus` CPUs) and stops it after.
 
     Every ready cell is submitted at once; Ray queues them by CPU demand (a training cell asks for as
-    many CPUs as it runs environments).
+    many CPUs as it runs environments). By default no storage is shared: cells work in a scratch copy
+    on their node and their files travel through Ray (`transfer.py`); `shared_dir=True` has every node
+    write the run directory itself (it must then be on storage they all see). A task whose node or
+    worker dies is retried (`max_retries`) elsewhere and resumes from what reached the run directory.
     """
 
     name = "ray"
 
-    def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
+    def __init__(self, address: str | None = None, num_cpus: int | None = None, shared_dir: bool = False,
+                 max_retries: int = 3, scratch_root: str | None = None, sync_s: float | None = None) -> None:
         self.address = address
         self.num_cpus = num_cpus
+        self.shared_dir = shared_dir
+        self.max_retries = max_retries
+        self.scratch_root = scratch_root
+        self.sync_s = sync_s
         self.capacity = 1
         self._started_here = False
         self._remote = None
+        self._servers: dict[str, Any] = {}
 
     def start(self) -> None:
         if self._remote is not None:
@@ -116,24 +126,39 @@ class RayBackend:
         except ImportError:
             raise RuntimeError("--backend ray: ray is not installed (pip install 'srpl-sumo[ray]')") from None
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                      "runtime_env": {"env_vars": {"PYTHONPATH": _pythonpath()}}}
+            single_threaded = dict.fromkeys(("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"), "1")
+            kwargs: dict[str, Any] = {  # one BLAS thread, as in the local pool: the same arithmetic
+                "include_dashboard": False, "log_to_driver": False,
+                "runtime_env": {"env_vars": {"PYTHONPATH": _pythonpath(), **single_threaded}}}
             if self.address:
                 ray.init(address=self.address, **kwargs)
             else:
                 ray.init(num_cpus=self.num_cpus or os.cpu_count() or 1, **kwargs)
                 self._started_here = True
         self.capacity = max(1, int(ray.cluster_resources().get("CPU", 1.0)))
-        self._remote = ray.remote(num_cpus=1, max_retries=0)(_ray_entry)
+        entry = _ray_entry if self.shared_dir else _ray_transfer_entry
+        self._remote = ray.remote(num_cpus=1, max_retries=self.max_retries, retry_exceptions=False)(entry)
 
     def submit(self, fn: Callable[..., dict[str, Any]], *args: Any, cpus: int = 1) -> Any:
+        """`args` are run_cell's (cell_fn, cell, run_dir, context)."""
         self.start()
-        return self._remote.options(num_cpus=min(int(cpus), self.capacity)).remote(fn, *args)
+        task = self._remote.options(num_cpus=min(int(cpus), self.capacity))
+        if self.shared_dir:
+            return task.remote(fn, *args)
+        from srpl_sumo.harness.transfer import start_server
 
-    def wait_any(self, handles: list[Any]) -> list[Any]:
+        cell_fn, cell, run_dir, context = args
+        if run_dir not in self._servers:
+            self._servers[run_dir] = start_server(run_dir)
+        context = {**context, "relative_paths": True, "scratch_root": self.scratch_root}
+        if self.sync_s is not None:
+            context["sync_s"] = self.sync_s
+        return task.remote(self._servers[run_dir], fn, cell_fn, cell, run_dir, context)
+
+    def wait_any(self, handles: list[Any], timeout: float | None = None) -> list[Any]:
         import ray
 
-        ready, _ = ray.wait(handles, num_returns=1)
+        ready, _ = ray.wait(handles, num_returns=1, timeout=timeout)
         return ready
 
     def result(self, handle: Any) -> dict[str, Any]:
@@ -145,6 +170,12 @@ class RayBackend:
             raise RuntimeError(f"ray task failed: {str(exc).splitlines()[0]}") from None
 
     def close(self) -> None:
+        if self._servers:
+            import ray
+
+            for server in self._servers.values():
+                ray.kill(server)
+            self._servers.clear()
         if self._started_here:
             import ray
 
@@ -157,6 +188,12 @@ def _ray_entry(fn: Callable[..., dict[str, Any]], *args: Any) -> dict[str, Any]:
     return fn(*args)
 
 
+def _ray_transfer_entry(server: Any, fn: Callable[..., dict[str, Any]], *args: Any) -> dict[str, Any]:
+    from srpl_sumo.harness.transfer import run_remote
+
+    return run_remote(server, fn, *args)
+
+
 def _pythonpath() -> str:
     """The driver's import path for the workers, so they import this checkout of srpl_sumo."""
     import srpl_sumo
@@ -166,10 +203,12 @@ def _pythonpath() -> str:
     return os.pathsep.join(dict.fromkeys(parts))
 
 
-def make_backend(name: str = "local", workers: int | None = None, ray_address: str | None = None) -> Backend:
-    """`local` (process pool of `workers`) or `ray` (tasks; `ray_address` None: a local instance of `workers` CPUs)."""
+def make_backend(name: str = "local", workers: int | None = None, ray_address: str | None = None,
+                 shared_dir: bool = False) -> Backend:
+    """`local` (process pool of `workers`) or `ray` (tasks; `ray_address` None: a local instance of `workers`
+    CPUs; `shared_dir`: the run directory is on storage every node sees)."""
     if name == "local":
         return LocalBackend(workers)
     if name == "ray":
-        return RayBackend(ray_address, num_cpus=workers)
+        return RayBackend(ray_address, num_cpus=workers, shared_dir=shared_dir)
     raise ValueError(f"--backend: must be 'local' or 'ray', got {name!r}")

@@ -1,8 +1,26 @@
-"""The data cell: a dataset's deterministic train/validation split, its conversion, its statistics."""
+"""The data cell: a dataset's train/validation split, its conversion, its statistics, at any size.
+
+Scenarios are streamed: a synthetic scenario is generated, written and converted one at a time; a
+user file is read when it is converted, and a TFRecord shard (hundreds of WOMD scenarios) is indexed
+from its record headers and read one record at a time, the records used written out as ScenarioNet
+files under the cell (so they travel with the cell's outputs to nodes that do not see the source).
+Conversion runs in `context['data_jobs']` processes. Per-scenario statistics are gathered on the way.
+
+Splits: a synthetic set is generated to size and split by a seeded permutation (as it always was). A
+user set is split by content: each scenario's bytes hashed with the split seed give it a place in
+[0, 1); those below `val / (train + val)` are validation, the others training, each taken in hash
+order. Adding files never moves a scenario from one side to the other (it can only be displaced from
+the selection by a new one earlier in hash order). Only when a side runs out of usable scenarios
+(a set smaller than requested) does it borrow the other side's last ones.
+"""
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import hashlib
+import multiprocessing
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,19 +37,96 @@ def cache_root(context: Mapping[str, Any]) -> str:
     return str(Path(context.get("cache_root", "sumo_nets")).resolve())
 
 
-def _source_files(p: DataParams, out: Path) -> list[Path]:
-    if p.source == "synthetic":
-        from srpl_sumo.scenario import generate_set, write_scenarionet
+@dataclass(frozen=True)
+class Item:
+    """One scenario to prepare: synthetic index `index`, a user file, or record `record` (at byte `offset`)
+    of a TFRecord shard; `target` is where the scenario is written (None: used where it is)."""
 
-        scenarios = generate_set(SYNTHETIC_FLAVOURS[p.dataset], p.train_count + p.val_count, int(p.split_seed))
-        files = []
-        for i, sc in enumerate(scenarios):
-            path = out / "scenarios" / f"{i:05d}.pkl"
-            if not path.is_file():
-                write_scenarionet(sc, path)
-            files.append(path)
-        return files
-    from srpl_sumo.scenario import find_scenario_files
+    source: str
+    """'synthetic:<flavour>:<seed>' or the file's path."""
+    index: int = 0
+    record: int | None = None
+    offset: int = 0
+    target: str | None = None
+
+    @property
+    def label(self) -> str:
+        return self.source if self.record is None else f"{self.source}#record[{self.record}]"
+
+
+def prepare(item: Item, cache: str) -> dict[str, Any]:
+    """Load or generate one scenario, write it where the split needs it, convert it; never raises."""
+    from srpl_sumo.net import convert
+    from srpl_sumo.scenario import load, write_scenarionet
+    from srpl_sumo.scenario.stats import scenario_stats
+
+    try:
+        if item.source.startswith("synthetic:"):
+            from srpl_sumo.scenario.synthetic import generate_scenario
+
+            _, flavour, seed = item.source.split(":")
+            scenario = generate_scenario(flavour, int(seed), index=item.index)
+        elif item.record is not None:
+            from srpl_sumo.scenario.tfrecord import read_tfrecord_scenario
+            from srpl_sumo.scenario.validate import validate_scenario
+
+            scenario = read_tfrecord_scenario(item.source, item.offset, item.record)
+            validate_scenario(scenario)
+        else:
+            scenario = load(item.source)
+        if item.target:  # converted as the env will read it: from the file written
+            if not Path(item.target).is_file():
+                write_scenarionet(scenario, item.target)
+            scenario = load(item.target)
+        convert(scenario, Path(cache))
+        return {"ok": True, "path": item.target or item.source, "stats": scenario_stats(scenario)}
+    except Exception as exc:  # noqa: BLE001  (a scenario the reader or converter refuses is listed, not fatal)
+        return {"ok": False, "path": item.label, "error": _one_line(exc)}
+
+
+class _Preparer:
+    """Runs `prepare` over items in order, `jobs` at a time, until enough are usable."""
+
+    def __init__(self, cache: str, jobs: int, progress: bool, desc: str, total: int) -> None:
+        from tqdm import tqdm
+
+        self.cache, self.jobs = cache, max(1, int(jobs))
+        self.pool = (cf.ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"))
+                     if self.jobs > 1 else None)
+        self.bar = tqdm(total=total, desc=desc, unit="scenario", leave=False, mininterval=2.0, disable=not progress)
+        self.failed: list[dict[str, str]] = []
+        self.stats: dict[str, dict[str, Any]] = {}
+
+    def usable(self, items: list[Item], needed: int) -> list[str]:
+        """Paths of the first `needed` usable items, in item order (failures recorded)."""
+        out: list[str] = []
+        pos, window = 0, self.jobs * 4
+        while len(out) < needed and pos < len(items):
+            chunk = items[pos:pos + max(1, min(window, 2 * (needed - len(out))))]
+            pos += len(chunk)
+            results = (self.pool.map(prepare, chunk, [self.cache] * len(chunk)) if self.pool
+                       else (prepare(i, self.cache) for i in chunk))
+            for r in results:
+                if len(out) >= needed:
+                    continue  # converted beyond the need by the window: cached, not used
+                if r["ok"]:
+                    out.append(r["path"])
+                    self.stats[r["path"]] = r["stats"]
+                    self.bar.update(1)
+                else:
+                    self.failed.append({"path": r["path"], "error": r["error"]})
+        return out
+
+    def close(self) -> None:
+        self.bar.close()
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def _user_items(p: DataParams, out: Path) -> list[Item]:
+    """Every scenario of the user's files, a TFRecord shard indexed record by record."""
+    from srpl_sumo.scenario import ScenarioError, find_scenario_files
+    from srpl_sumo.scenario.tfrecord import looks_like_tfrecord, record_offsets
 
     source = Path(p.source)
     if not source.exists():
@@ -39,64 +134,96 @@ def _source_files(p: DataParams, out: Path) -> list[Path]:
     files = sorted(Path(f) for f in find_scenario_files(source))
     if not files:
         raise ValueError(f"{source}: --{p.dataset}: no scenario files found")
-    return files
+    items = []
+    for f in files:
+        with open(f, "rb") as fh:
+            head = fh.read(12)
+        if not looks_like_tfrecord(head):
+            items.append(Item(str(f.resolve())))
+            continue
+        try:
+            offsets = record_offsets(f)
+        except ScenarioError:  # a corrupt shard: its readable records are not guessed at
+            items.append(Item(str(f.resolve())))
+            continue
+        digest = hashlib.sha256(str(f.resolve()).encode()).hexdigest()[:8]
+        items += [Item(str(f.resolve()), record=k, offset=o,
+                       target=str(out / "scenarios" / f"{f.name[:40]}-{digest}-r{k:05d}.pkl"))
+                  for k, o in enumerate(offsets)]
+    return items
+
+
+def content_place(item: Item, split_seed: int) -> float:
+    """The item's place in [0, 1): its bytes hashed with the split seed."""
+    from srpl_sumo.scenario.tfrecord import read_record_at
+
+    h = hashlib.sha256(f"srpl-sumo split {int(split_seed)}\n".encode())
+    try:
+        h.update(read_record_at(item.source, item.offset, item.record) if item.record is not None
+                 else Path(item.source).read_bytes())
+    except Exception:  # noqa: BLE001  (unreadable: placed by name; `prepare` reports it)
+        h.update(item.label.encode())
+    return int.from_bytes(h.digest()[:8], "big") / 2.0**64
+
+
+def _split_user(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str], list[str]]:
+    items = _user_items(p, out)
+    places = {it: content_place(it, p.split_seed) for it in items}
+    cut = p.val_count / (p.val_count + p.train_count)
+    ordered = sorted(items, key=lambda it: (places[it], it.label))
+    val = prep.usable([it for it in ordered if places[it] < cut], p.val_count)
+    train = prep.usable([it for it in ordered if places[it] >= cut], p.train_count)
+    if len(val) < p.val_count and len(train) > 1:  # a small set: validation borrows training's last
+        take = min(p.val_count - len(val), len(train) - 1)
+        val, train = val + train[len(train) - take:], train[:len(train) - take]
+    if len(train) < p.train_count and len(val) > 1 and len(train) == 0:
+        val, train = val[:-1], val[-1:]
+    return val, train
+
+
+def _split_synthetic(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str], list[str]]:
+    n = p.train_count + p.val_count
+    order = np.random.default_rng(int(p.split_seed)).permutation(n)
+    source = f"synthetic:{SYNTHETIC_FLAVOURS[p.dataset]}:{int(p.split_seed)}"
+    items = [Item(source, index=int(i), target=str(out / "scenarios" / f"{int(i):05d}.pkl")) for i in order]
+    usable = prep.usable(items, n)
+    return usable[:p.val_count], usable[p.val_count:]
+
+
+def screening_report(dataset: str, val: list[str], train: list[str], out: Path,
+                     context: Mapping[str, Any]) -> None:
+    """Hook for the real-data screening report (issue on real-data fidelity): called once per data cell
+    with the split's scenario files; writes what it finds under `out`. Nothing here yet."""
 
 
 def data_cell(p: DataParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    import pandas as pd
+
+    from srpl_sumo.scenario.stats import stats_table_from_frames
     from srpl_sumo.utils.provenance import scenario_set_hash
 
-    n_train, n_val = int(p.train_count), int(p.val_count)
-    files = _source_files(p, out)
-    order = np.random.default_rng(int(p.split_seed)).permutation(len(files))
-    files = [files[i] for i in order]
-    usable, failed = _convert_all(files, n_val + n_train, cache_root(context), p.dataset,
-                                  bool(context.get("cell_progress")))
-    val = usable[:n_val]
-    train = usable[n_val:n_val + n_train]
+    prep = _Preparer(cache_root(context), int(context.get("data_jobs", 1)), bool(context.get("cell_progress")),
+                     f"convert {p.dataset}", p.train_count + p.val_count)
+    try:
+        val, train = (_split_synthetic if p.source == "synthetic" else _split_user)(p, out, prep)
+    finally:
+        prep.close()
     if not train or not val:
-        raise ValueError(f"{p.source}: {p.dataset}: {len(usable)} usable scenarios, need at least 2 "
-                         f"(failed: {len(failed)})")
+        raise ValueError(f"{p.source}: {p.dataset}: {len(train) + len(val)} usable scenarios, need at least 2 "
+                         f"(failed: {len(prep.failed)})")
 
-    def rel(f: Path) -> str:
+    def rel(f: str) -> str:
         try:
             return Path(f).resolve().relative_to(run_dir.resolve()).as_posix()
         except ValueError:
             return str(Path(f).resolve())
 
     split = {"dataset": p.dataset, "train": [rel(f) for f in train], "val": [rel(f) for f in val],
-             "failed": failed, "train_hash": scenario_set_hash(train), "val_hash": scenario_set_hash(val),
-             "requested": {"train": n_train, "val": n_val}}
-    atomic_write_text(out / "stats.csv", _dataset_stats(train + val, p.dataset).to_csv(index=True))
+             "failed": prep.failed, "train_hash": scenario_set_hash([Path(f) for f in train]),
+             "val_hash": scenario_set_hash([Path(f) for f in val]),
+             "requested": {"train": p.train_count, "val": p.val_count}}
+    rows = pd.DataFrame([prep.stats[f] for f in train + val])
+    atomic_write_text(out / "stats.csv", stats_table_from_frames({p.dataset: rows}).to_csv(index=True))
+    screening_report(p.dataset, val, train, out, context)
     atomic_write_json(out / "split.json", split)
-    return {"train": len(train), "val": len(val), "failed": len(failed), "val_hash": split["val_hash"]}
-
-
-def _convert_all(files: list[Path], needed: int, cache: str, dataset: str,
-                 progress: bool) -> tuple[list[Path], list[dict[str, str]]]:
-    """Convert scenarios in split order through the net cache until `needed` are usable (a large user
-    dataset is not converted beyond what the split takes); a refused scenario is reported and dropped."""
-    from tqdm import tqdm
-
-    from srpl_sumo.net import convert
-    from srpl_sumo.scenario import load
-
-    usable, failed = [], []
-    with tqdm(total=min(needed, len(files)), desc=f"convert {dataset}", unit="scenario", leave=False,
-              mininterval=2.0, disable=not progress) as bar:
-        for f in files:
-            if len(usable) >= needed:
-                break
-            try:
-                convert(load(f), Path(cache))
-            except Exception as exc:  # noqa: BLE001  (a scenario the converter refuses is listed, not fatal)
-                failed.append({"path": str(f), "error": _one_line(exc)})
-                continue
-            usable.append(f)
-            bar.update(1)
-    return usable, failed
-
-
-def _dataset_stats(files: list[Path], dataset: str):
-    from srpl_sumo.scenario import load, stats_table
-
-    return stats_table({dataset: [load(f) for f in files]})
+    return {"train": len(train), "val": len(val), "failed": len(prep.failed), "val_hash": split["val_hash"]}

@@ -19,6 +19,8 @@ from typing import Any
 
 from srpl_sumo.harness.backends import Backend, LocalBackend
 from srpl_sumo.harness.cells import Cell, CellFn, describe_failure, execute_cell, is_done, matrix_cells, run_cell
+from srpl_sumo.harness.plan import cell_cpus
+from srpl_sumo.harness.progress import MatrixProgress
 from srpl_sumo.harness.spec import MatrixSpec
 from srpl_sumo.utils.io import atomic_write_json
 from srpl_sumo.utils.provenance import versions
@@ -44,6 +46,10 @@ class MatrixResult:
     @property
     def ok(self) -> bool:
         return not self.failed
+
+
+PROGRESS_POLL_S = 2.0
+"""How often the progress display reads the running training cells' progress."""
 
 
 class RunLockedError(RuntimeError):
@@ -76,11 +82,11 @@ def _check_spec(spec: MatrixSpec, out_dir: Path) -> None:
 def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | None = None, *,
                cell_fn: CellFn = execute_cell, cells: list[Cell] | None = None, report: bool = True,
                cache_root: str | os.PathLike = "sumo_nets", progress: bool = True,
-               on_event: Callable[[str, str], None] | None = None) -> MatrixResult:
+               on_event: Callable[[str, str], None] | None = None, data_jobs: int = 1) -> MatrixResult:
     """Run the matrix into `out_dir` (resuming whatever an earlier call left) and write its report.
 
     `cell_fn` and `cells` exist for tests (a trivial cell function, a hand-made cell list); `on_event`
-    receives ('start' | 'done' | 'failed', cell_id).
+    receives ('start' | 'done' | 'failed', cell_id); `data_jobs` processes convert a data cell's scenarios.
     """
     t0 = time.perf_counter()
     out = Path(out_dir).resolve()
@@ -99,8 +105,8 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
                 raise ValueError(f"{c.cell_id}: deps: unknown cells {missing}")
         done = {c.cell_id for c in all_cells if is_done(out, c.cell_id)}
         result.skipped = [c.cell_id for c in all_cells if c.cell_id in done]
-        context = {"cache_root": str(Path(cache_root).resolve())}
-        _schedule(all_cells, done, out, backend, cell_fn, context, result, progress, on_event)
+        context = {"cache_root": str(Path(cache_root).resolve()), "data_jobs": int(data_jobs)}
+        _schedule(spec, all_cells, done, out, backend, cell_fn, context, result, progress, on_event)
         if report:
             from srpl_sumo.harness.report_builder import build_report
 
@@ -114,35 +120,38 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
     return result
 
 
-def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
+def _block_failed(pending: list[Cell], result: MatrixResult, bar) -> None:
+    """A failure blocks its dependants, and theirs."""
+    changed = True
+    while changed:
+        changed = False
+        for c in list(pending):
+            blocked = [d for d in c.deps if d in result.failed]
+            if blocked:
+                pending.remove(c)
+                result.failed[c.cell_id] = f"blocked by failed cell {blocked[0]}"
+                bar.finish(c.cell_id, ok=False)
+                changed = True
+
+
+def _schedule(spec: MatrixSpec, cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
               context: Mapping[str, Any], result: MatrixResult, progress: bool,
               on_event: Callable[[str, str], None] | None) -> None:
-    from tqdm import tqdm
-
     pending = [c for c in cells if c.cell_id not in done]
     if not pending:
         return
     backend.start()
     running: dict[Any, Cell] = {}
-    bar = tqdm(total=len(cells), initial=len(done), unit="cell", desc="matrix", disable=not progress,
-               dynamic_ncols=True)
+    bar = MatrixProgress(spec, cells, done, out, enabled=progress)
     try:
         while pending or running:
-            changed = True
-            while changed:  # a failure blocks its dependants, and theirs
-                changed = False
-                for c in list(pending):
-                    blocked = [d for d in c.deps if d in result.failed]
-                    if blocked:
-                        pending.remove(c)
-                        result.failed[c.cell_id] = f"blocked by failed cell {blocked[0]}"
-                        bar.update(1)
-                        changed = True
+            _block_failed(pending, result, bar)
             for c in list(pending):
                 if len(running) < backend.capacity and all(d in done for d in c.deps):
                     pending.remove(c)
-                    cpus = int(c.params.get("num_workers", 1)) if c.kind == "train" else 1
+                    cpus = cell_cpus(c, int(context.get("data_jobs", 1)))
                     running[backend.submit(run_cell, cell_fn, c, str(out), dict(context), cpus=cpus)] = c
+                    bar.start(c.cell_id)
                     if on_event:
                         on_event("start", c.cell_id)
             if not running:
@@ -151,13 +160,13 @@ def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, ce
                         result.failed[c.cell_id] = "dependencies not finished"
                     pending.clear()
                 break
-            for handle in backend.wait_any(list(running)):
+            for handle in backend.wait_any(list(running), timeout=PROGRESS_POLL_S if progress else None):
                 c = running.pop(handle)
                 try:
                     res = backend.result(handle)
                 except Exception as exc:  # noqa: BLE001  (worker died: the cell is unfinished, a rerun retries it)
                     res = {"ok": False, "error": str(exc)}
-                bar.update(1)
+                bar.finish(c.cell_id, ok=bool(res.get("ok")))
                 if res.get("ok"):
                     done.add(c.cell_id)
                     result.ran.append(c.cell_id)
@@ -168,5 +177,6 @@ def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, ce
                     bar.write(f"{c.cell_id}: {result.failed[c.cell_id]} (traceback: {describe_failure(out, c.cell_id)})")
                     if on_event:
                         on_event("failed", c.cell_id)
+            bar.refresh()
     finally:
         bar.close()

@@ -6,6 +6,8 @@ atomically under its own cell directory; `run_cell` then writes `done.json`.
 
 from __future__ import annotations
 
+import contextlib
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -30,17 +32,35 @@ def execute(cell: Cell, run_dir: Path, out: Path, context: Mapping[str, Any]) ->
     return kinds[cell.kind](cell.typed(), run_dir, out, context)
 
 
+@contextlib.contextmanager
+def _inside(run_dir: Path):
+    before = os.getcwd()
+    os.chdir(run_dir)
+    try:
+        yield
+    finally:
+        os.chdir(before)
+
+
 def train_cell(p: TrainParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
+    """With `context['relative_paths']` (cells on nodes without shared storage) the run's config names the
+    scenarios and the cache relative to the run directory, so a node resuming another node's checkpoint
+    (its scratch copy elsewhere) sees the same config."""
     from srpl_sumo.algos import TrainConfig, train
 
     split = read_split(run_dir, p.dataset)
+    scenarios, cache = split["train"], cache_root(context)
+    where = contextlib.nullcontext()
+    if context.get("relative_paths"):
+        scenarios = [os.path.relpath(f, run_dir) for f in scenarios]
+        cache, where = os.path.relpath(cache, run_dir), _inside(run_dir)
     config = TrainConfig(algo=p.algo, srpl=bool(p.srpl), seed=int(p.seed), total_steps=int(p.total_steps),
                          steps_per_epoch=int(p.steps_per_epoch), num_workers=int(p.num_workers),
                          hidden_sizes=tuple(p.hidden_sizes),
-                         env_kwargs={"scenarios": split["train"], "traffic": p.traffic,
-                                     "cache_root": cache_root(context)},
+                         env_kwargs={"scenarios": scenarios, "traffic": p.traffic, "cache_root": cache},
                          **dict(p.overrides or {}))
-    run = Path(train(config, out / "run", progress=bool(context.get("cell_progress", False))))
+    with where:
+        run = Path(train(config, out / "run", progress=bool(context.get("cell_progress", False))))
     final = run / "final.pt"
     if not final.is_file():
         raise RuntimeError(f"{run}: final.pt: training finished without a final checkpoint")

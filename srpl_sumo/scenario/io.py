@@ -128,10 +128,42 @@ def iter_scenarios(paths, *, validate: bool = True) -> Iterator[tuple[Path, Scen
             continue
         for f in files:
             try:
-                for s in _load_file(f, validate):
+                for s in _stream_file(f, validate):
                     yield f, s
             except ScenarioError as e:
                 yield f, e
+
+
+def _stream_file(path: Path, validate: bool) -> Iterator[Scenario]:
+    """A file's scenarios one at a time; a TFRecord shard is read record by record, never whole."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(64)
+    except IsADirectoryError:
+        raise ScenarioError(str(path), "file", "is a folder (use load_all or iter_scenarios)") from None
+    except OSError as e:
+        raise ScenarioError(str(path), "file", f"cannot read ({e.strerror or e})") from None
+    if detect_format(path, head) != "tfrecord":
+        yield from _load_file(path, validate)
+        return
+    from .tfrecord import iter_tfrecord_scenarios
+    from .validate import validate_scenario
+
+    records = iter_tfrecord_scenarios(path)
+    while True:
+        try:
+            s = next(records)
+        except StopIteration:
+            return
+        except ScenarioError:
+            raise
+        except RecursionError:
+            raise ScenarioError(str(path), "file", "nesting too deep") from None
+        except Exception as e:  # noqa: BLE001 -- bad input must never show a traceback
+            raise ScenarioError(str(path), "file", f"unreadable ({type(e).__name__}: {e})") from None
+        if validate:
+            validate_scenario(s)
+        yield s
 
 
 def load_all(paths, *, validate: bool = True) -> list[Scenario]:

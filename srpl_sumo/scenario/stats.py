@@ -86,7 +86,11 @@ def stats_frame(scenarios: Sequence[Scenario]) -> pd.DataFrame:
 
 def stats_table(sets: Mapping[str, Sequence[Scenario]]) -> pd.DataFrame:
     """Mean per scenario for each named set plus an "all" row over every scenario (index: set name)."""
-    frames = {name: stats_frame(list(scen)) for name, scen in sets.items()}
+    return stats_table_from_frames({name: stats_frame(list(scen)) for name, scen in sets.items()})
+
+
+def stats_table_from_frames(frames: Mapping[str, pd.DataFrame]) -> pd.DataFrame:
+    """`stats_table` from per-scenario rows (`scenario_stats`) gathered while streaming a large set."""
     rows = {name: _summary(f) for name, f in frames.items()}
     non_empty = [f for f in frames.values() if len(f)]
     rows["all"] = _summary(pd.concat(non_empty, ignore_index=True) if non_empty else pd.DataFrame())

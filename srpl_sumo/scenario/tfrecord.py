@@ -152,6 +152,78 @@ def iter_records(path: str | os.PathLike, data: bytes | None = None) -> Iterator
         pos, index = end + 4, index + 1
 
 
+def _read_exact(f, n: int, path: str, field: str, what: str) -> bytes:
+    data = f.read(n)
+    if len(data) != n:
+        raise ScenarioError(path, field, f"truncated {what} ({len(data)} of {n} bytes)")
+    return data
+
+
+def _next_header(f, path: str, index: int) -> int | None:
+    """The length of the record starting at the file position, None at the end of the file."""
+    head = f.read(12)
+    if not head:
+        return None
+    field = f"record[{index}]"
+    if len(head) < 12:
+        raise ScenarioError(path, field, f"truncated header ({len(head)} of 12 bytes)")
+    (length,) = struct.unpack("<Q", head[:8])
+    if masked_crc32c(head[:8]) != struct.unpack("<I", head[8:12])[0]:
+        raise ScenarioError(path, f"{field}.length", "CRC mismatch (corrupt file)")
+    return length
+
+
+def _read_payload(f, length: int, path: str, index: int) -> bytes:
+    field = f"record[{index}]"
+    body = _read_exact(f, length + 4, path, field, "data")
+    payload = body[:length]
+    if masked_crc32c(payload) != struct.unpack("<I", body[length:])[0]:
+        raise ScenarioError(path, f"{field}.data", "CRC mismatch (corrupt record)")
+    return payload
+
+
+def stream_records(path: str | os.PathLike) -> Iterator[bytes]:
+    """Payloads of a TFRecord file read one at a time (a WOMD shard holds hundreds of scenarios: it is
+    never held in memory whole); errors as `iter_records`."""
+    path = str(path)
+    try:
+        f = open(path, "rb")  # noqa: SIM115  (closed by the with below; open errors are reported in one line)
+    except OSError as e:
+        raise ScenarioError(path, "file", f"cannot read ({e.strerror or e})") from None
+    with f:
+        index = 0
+        while (length := _next_header(f, path, index)) is not None:
+            yield _read_payload(f, length, path, index)
+            index += 1
+
+
+def record_offsets(path: str | os.PathLike) -> list[int]:
+    """Byte offset of every record, from the 12-byte headers only (the data is skipped, not read)."""
+    path = str(path)
+    size = os.path.getsize(path)
+    out: list[int] = []
+    with open(path, "rb") as f:
+        while (length := _next_header(f, path, len(out))) is not None:
+            start = f.tell() - 12
+            if start + 12 + length + 4 > size:
+                raise ScenarioError(path, f"record[{len(out)}]", f"truncated data ({size - start - 12} of "
+                                                                  f"{length + 4} bytes)")
+            out.append(start)
+            f.seek(length + 4, os.SEEK_CUR)
+    return out
+
+
+def read_record_at(path: str | os.PathLike, offset: int, index: int) -> bytes:
+    """The payload of record `index` starting at byte `offset` (from `record_offsets`), CRCs checked."""
+    path = str(path)
+    with open(path, "rb") as f:
+        f.seek(offset)
+        length = _next_header(f, path, index)
+        if length is None:
+            raise ScenarioError(path, f"record[{index}]", "no record at this offset")
+        return _read_payload(f, length, path, index)
+
+
 def write_records(records: Iterable[bytes], path: str | os.PathLike) -> Path:
     from ..utils.io import atomic_write_bytes
 
@@ -163,6 +235,21 @@ def read_tfrecord_scenarios(path: str | os.PathLike, data: bytes | None = None):
     from .womd_proto import scenario_from_proto_bytes
 
     return [scenario_from_proto_bytes(rec, str(path), i) for i, rec in enumerate(iter_records(path, data))]
+
+
+def iter_tfrecord_scenarios(path: str | os.PathLike):
+    """The WOMD `Scenario` records of a TFRecord file, parsed one at a time as they are read."""
+    from .womd_proto import scenario_from_proto_bytes
+
+    for i, rec in enumerate(stream_records(path)):
+        yield scenario_from_proto_bytes(rec, str(path), i)
+
+
+def read_tfrecord_scenario(path: str | os.PathLike, offset: int, index: int):
+    """Record `index` (at byte `offset`) of a TFRecord file as a model Scenario, nothing else read."""
+    from .womd_proto import scenario_from_proto_bytes
+
+    return scenario_from_proto_bytes(read_record_at(path, offset, index), str(path), index)
 
 
 def write_tfrecord(scenarios, path: str | os.PathLike) -> Path:

@@ -16,21 +16,14 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from harness_reference import CACHE, ROOT
+from harness_reference import smoke_tables as _tables
 
 from srpl_sumo.harness import PRESETS, LocalBackend, RayBackend, matrix_cells, run_matrix
 from srpl_sumo.harness.cells import cell_dir
 
-ROOT = Path(__file__).resolve().parents[2]
-CACHE = ROOT / "sumo_nets"
 SPEC = PRESETS["smoke"]
 CELLS = matrix_cells(SPEC)
-COMPARED = ["table_i_in_distribution.md", "table_i_in_distribution.csv", "table_i_in_distribution.tex",
-            "table_ii_cross_dataset.md", "table_ii_cross_dataset.csv", "wilcoxon.md", "wilcoxon.csv",
-            "robustness.csv", "stabilisation.csv", "dataset_statistics.csv", "episodes.csv"]
-
-
-def _tables(run_dir: Path) -> dict[str, str]:
-    return {name: (run_dir / "tables" / name).read_text(encoding="utf-8") for name in COMPARED}
 
 
 def _done(run_dir: Path) -> dict[str, int]:
@@ -39,14 +32,6 @@ def _done(run_dir: Path) -> dict[str, int]:
         p = cell_dir(run_dir, c.cell_id) / "done.json"
         if p.exists():
             out[c.cell_id] = p.stat().st_mtime_ns
-    return out
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("smoke") / "reference"
-    res = run_matrix(SPEC, out, LocalBackend(2), cache_root=CACHE, progress=False)
-    assert res.ok, res.failed
     return out
 
 

@@ -1,0 +1,275 @@
+"""A matrix's plan before it runs: cells by kind, env steps, measured throughput, wall time and disk.
+
+The cost model is per cell, from throughput measured on this machine: a few seconds of calibration
+(one short training run per SRPL variant at the spec's network sizes, Expert episodes, conversions) or
+the figures the last calibration saved. Wall time is a list-scheduling simulation of the runner itself
+(dependencies, cells started in the runner's order, a training cell taking `num_workers` CPUs), for the
+local backend (this machine's cores) and for a Ray cluster of N CPUs.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import os
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from srpl_sumo.harness.cells import Cell, matrix_cells
+from srpl_sumo.harness.spec import SYNTHETIC_FLAVOURS, MatrixSpec
+from srpl_sumo.utils.io import atomic_write_json
+
+EPISODE_STEPS_GUESS = 100
+"""Env steps per evaluation episode before anything is measured (progress weights only)."""
+
+
+@dataclass(frozen=True)
+class Throughput:
+    """Seconds per unit of work on one core of this machine."""
+
+    collect_s_per_step: float
+    """Env stepping and acting during training, per env step."""
+    update_s_per_step: dict[str, float]
+    """Learner (+ S2C) update per env step, by variant: 'base' and 'srpl'."""
+    eval_s_per_step: float
+    """Env step with a deterministic policy, per step."""
+    episode_steps: float
+    """Mean evaluation episode length."""
+    convert_s_per_scenario: float
+    """Generation/loading plus network conversion of one scenario."""
+    cell_start_s: float
+    """Fixed cost of a cell (imports, SUMO start, scenario preparation)."""
+    checkpoint_bytes: dict[str, int]
+    """last.pt + final.pt of one training run, by variant."""
+    net_bytes_per_scenario: int
+    """Conversion cache per scenario."""
+    scenario_bytes: int
+    """One generated scenario pickle."""
+    source: str = "calibration"
+
+    def train_s(self, total_steps: int, srpl: bool, num_workers: int) -> float:
+        update = self.update_s_per_step["srpl" if srpl else "base"]
+        return self.cell_start_s + total_steps * (self.collect_s_per_step / max(1, num_workers) + update)
+
+
+def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 1, cpus: int | None = None) -> float:
+    """Estimated wall time of one cell on `num_workers` (training), `data_jobs` (data) or one core, no more
+    than `cpus` of them running at once."""
+    p = cell.params
+    cap = cpus or 1 << 30
+    if cell.kind == "data":
+        scenarios = int(p["train_count"]) + int(p["val_count"])
+        return tp.cell_start_s + scenarios * tp.convert_s_per_scenario / min(max(1, data_jobs), cap)
+    if cell.kind == "train":
+        return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap))
+    if cell.kind == "eval":
+        return tp.cell_start_s + int(p["count"]) * tp.episode_steps * tp.eval_s_per_step
+    if cell.kind == "obs":
+        return tp.cell_start_s + spec.dataset(p["dataset"]).val_count * tp.episode_steps * tp.eval_s_per_step
+    return tp.cell_start_s  # stab: forward passes only
+
+
+def cell_work(cell: Cell, spec: MatrixSpec) -> tuple[int, int]:
+    """(training env steps, evaluation episodes) a cell does (what the progress display counts)."""
+    p = cell.params
+    if cell.kind == "train":
+        return int(p["total_steps"]), 0
+    if cell.kind == "eval":
+        return 0, int(p["count"])
+    if cell.kind == "obs":
+        return 0, spec.dataset(p["dataset"]).val_count
+    return 0, 0
+
+
+def cell_cpus(cell: Cell, data_jobs: int = 1) -> int:
+    """CPUs a cell occupies: a training cell one per environment, a data cell one per conversion job."""
+    if cell.kind == "train":
+        return int(cell.params.get("num_workers", 1))
+    return max(1, int(data_jobs)) if cell.kind == "data" else 1
+
+
+def simulate_wall(cells: Sequence[Cell], seconds: Mapping[str, float], cpus: int, data_jobs: int = 1) -> float:
+    """Wall time of the runner's greedy schedule on `cpus` CPUs."""
+    need = {c.cell_id: min(cpus, cell_cpus(c, data_jobs)) for c in cells}
+    pending, done, running = list(cells), set(), []
+    free, now = cpus, 0.0
+    while pending or running:
+        for c in list(pending):
+            if need[c.cell_id] <= free and all(d in done for d in c.deps):
+                pending.remove(c)
+                free -= need[c.cell_id]
+                heapq.heappush(running, (now + seconds[c.cell_id], c.cell_id))
+        if not running:
+            break
+        now, cid = heapq.heappop(running)
+        done.add(cid)
+        free += need[cid]
+    return now
+
+
+# ----------------------------------------------------------------------------- calibration
+def _dir_bytes(path: Path) -> int:
+    return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
+
+
+def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path, srpl: bool) -> tuple[float, float, int]:
+    """(collect s/step, update s/step, checkpoint bytes) of a 2-epoch run, the second epoch timed."""
+    from srpl_sumo.algos import TrainConfig, train
+
+    steps = 400
+    cfg = TrainConfig(algo=spec.algos[0], srpl=srpl, seed=0, total_steps=2 * steps, steps_per_epoch=steps,
+                      num_workers=1, hidden_sizes=spec.hidden_sizes, torch_threads=1,
+                      env_kwargs={"scenarios": files, "traffic": spec.traffic, "cache_root": str(cache)},
+                      **dict(spec.train_overrides))
+    run = Path(train(cfg, tmp / f"train-{srpl}", progress=False))
+    last = (run / "timing.csv").read_text(encoding="utf-8").splitlines()
+    head, row = last[0].split(","), last[-1].split(",")
+    t = {k: float(v) for k, v in zip(head, row)}
+    size = (run / "checkpoints" / "last.pt").stat().st_size + (run / "final.pt").stat().st_size
+    return t["time/collect_s"] / steps, (t["time/s2c_s"] + t["time/update_s"]) / steps, size
+
+
+def calibrate(spec: MatrixSpec) -> Throughput:
+    """Measure this machine on the spec's settings (a few seconds to a minute on a loaded machine)."""
+    import torch
+
+    from srpl_sumo.evaluation.episodes import evaluate_policy
+    from srpl_sumo.net import convert
+    from srpl_sumo.scenario import generate_set, write_scenarionet
+
+    torch.set_num_threads(1)
+    flavour = SYNTHETIC_FLAVOURS.get(spec.datasets[0].key, "womd-like")
+    with tempfile.TemporaryDirectory(prefix="srpl-plan-") as tmp_name:
+        tmp = Path(tmp_name)
+        cache = tmp / "nets"
+        t0 = time.perf_counter()
+        scenarios = generate_set(flavour, 3, 12345)
+        files = []
+        for i, sc in enumerate(scenarios):
+            write_scenarionet(sc, tmp / f"{i}.pkl")
+            convert(sc, cache)
+            files.append(str(tmp / f"{i}.pkl"))
+        convert_s = (time.perf_counter() - t0) / len(scenarios)
+        t0 = time.perf_counter()
+        df = evaluate_policy("expert", files[:1], traffic=spec.traffic, cache_root=cache, progress=False)
+        start_s = time.perf_counter() - t0  # one short episode: mostly the fixed cost
+        t0 = time.perf_counter()
+        df = evaluate_policy("expert", files * 2, traffic=spec.traffic, cache_root=cache, progress=False)
+        eval_s_per_step = (time.perf_counter() - t0) / max(1, int(df["length"].sum()))
+        measured = {v: _calibrate_train(spec, files, cache, tmp, v) for v in sorted(set(spec.srpl))}
+        base = measured.get(False, measured.get(True))
+        srpl = measured.get(True, base)
+        return Throughput(
+            collect_s_per_step=min(m[0] for m in measured.values()),
+            update_s_per_step={"base": base[1], "srpl": srpl[1]}, eval_s_per_step=eval_s_per_step,
+            episode_steps=float(df["length"].mean()), convert_s_per_scenario=convert_s,
+            cell_start_s=max(1.0, start_s), checkpoint_bytes={"base": base[2], "srpl": srpl[2]},
+            net_bytes_per_scenario=_dir_bytes(cache) // len(scenarios),
+            scenario_bytes=sum(Path(f).stat().st_size for f in files) // len(files),
+            source=f"calibration {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC, {os.cpu_count()} cores")
+
+
+def _calibration_key(spec: MatrixSpec) -> str:
+    return json.dumps({"algo": spec.algos[0], "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
+                       "overrides": spec.train_overrides}, sort_keys=True)
+
+
+def load_or_calibrate(spec: MatrixSpec, store: Path, fresh: bool = False) -> Throughput:
+    """The saved calibration for these settings (`store`, JSON), else a new one (saved there)."""
+    saved = json.loads(store.read_text(encoding="utf-8")) if store.is_file() else {}
+    key = _calibration_key(spec)
+    if key in saved and not fresh:
+        d = dict(saved[key])
+        d["source"] = f"saved {d['source']}"
+        return Throughput(**d)
+    tp = calibrate(spec)
+    saved[key] = asdict(tp)
+    store.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(store, saved)
+    return tp
+
+
+# ----------------------------------------------------------------------------- the plan
+@dataclass(frozen=True)
+class Plan:
+    cells: dict[str, int]
+    env_steps_train: int
+    eval_episodes: int
+    local_cpus: int
+    local_wall_s: float
+    cluster_cpus: int | None
+    cluster_wall_s: float | None
+    checkpoint_bytes: int
+    net_bytes_per_node: int
+    scenario_bytes: int
+    throughput: Throughput
+
+
+def make_plan(spec: MatrixSpec, tp: Throughput, local_cpus: int | None = None,
+              cluster_cpus: int | None = None, data_jobs: int = 1) -> Plan:
+    cells = matrix_cells(spec)
+
+    def wall(cpus: int) -> float:
+        return simulate_wall(cells, {c.cell_id: cell_seconds(c, spec, tp, data_jobs, cpus) for c in cells}, cpus,
+                             data_jobs)
+
+    by_kind: dict[str, int] = {}
+    for c in cells:
+        by_kind[c.kind] = by_kind.get(c.kind, 0) + 1
+    work = [cell_work(c, spec) for c in cells]
+    local = local_cpus or os.cpu_count() or 1
+    trains = [c for c in cells if c.kind == "train"]
+    scenarios = sum(d.train_count + d.val_count for d in spec.datasets)
+    return Plan(cells=by_kind, env_steps_train=sum(w[0] for w in work), eval_episodes=sum(w[1] for w in work),
+                local_cpus=local, local_wall_s=wall(local), cluster_cpus=cluster_cpus,
+                cluster_wall_s=wall(cluster_cpus) if cluster_cpus else None,
+                checkpoint_bytes=sum(tp.checkpoint_bytes["srpl" if c.params["srpl"] else "base"] for c in trains),
+                net_bytes_per_node=scenarios * tp.net_bytes_per_scenario,
+                scenario_bytes=sum(d.train_count + d.val_count for d in spec.datasets if d.synthetic)
+                * tp.scenario_bytes, throughput=tp)
+
+
+def _duration(s: float) -> str:
+    if s < 120:
+        return f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.1f} min"
+    if s < 3 * 86400:
+        return f"{s / 3600:.1f} h"
+    return f"{s / 86400:.1f} days"
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if n < 1024 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TB"
+
+
+def format_plan(spec: MatrixSpec, plan: Plan) -> str:
+    tp = plan.throughput
+    order = ("data", "train", "obs", "eval", "stab")
+    kinds = ", ".join(f"{plan.cells[k]} {k}" for k in order if k in plan.cells)
+    base = 1 / (tp.collect_s_per_step + tp.update_s_per_step["base"])
+    srpl = 1 / (tp.collect_s_per_step + tp.update_s_per_step["srpl"])
+    lines = [f"plan for matrix `{spec.name}` (spec hash {spec.spec_hash()}): nothing is run",
+             f"cells: {kinds} ({sum(plan.cells.values())} in all)"]
+    lines.append(f"training env steps: {plan.env_steps_train:,} ({plan.cells.get('train', 0)} runs x "
+                 f"{spec.total_steps:,}); evaluation episodes: {plan.eval_episodes:,} "
+                 f"(~{plan.eval_episodes * tp.episode_steps:,.0f} env steps)")
+    lines.append(f"throughput ({tp.source}), per core: training {base:,.0f} env steps/s baseline, "
+                 f"{srpl:,.0f} SRPL (collection alone {1 / tp.collect_s_per_step:,.0f}); evaluation "
+                 f"{1 / tp.eval_s_per_step:,.0f} steps/s, {tp.episode_steps:.0f} steps per episode; conversion "
+                 f"{tp.convert_s_per_scenario:.2f} s per scenario; {tp.cell_start_s:.1f} s per cell start")
+    lines.append(f"estimated wall time, local backend ({plan.local_cpus} cores): {_duration(plan.local_wall_s)}")
+    if plan.cluster_wall_s is not None:
+        lines.append(f"estimated wall time, Ray cluster of {plan.cluster_cpus} CPUs: "
+                     f"{_duration(plan.cluster_wall_s)}")
+    lines.append(f"disk: checkpoints {_size(plan.checkpoint_bytes)} (last.pt + final.pt per run); converted "
+                 f"nets {_size(plan.net_bytes_per_node)} per node's cache; generated scenarios "
+                 f"{_size(plan.scenario_bytes)}")
+    return "\n".join(lines)

@@ -1,0 +1,95 @@
+"""--plan: the cost model's schedule, the paper preset's counts, the command line; the progress counters."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+
+from srpl_sumo.harness import PRESETS, Cell
+from srpl_sumo.harness.plan import Throughput, make_plan, simulate_wall
+from srpl_sumo.harness.progress import MatrixProgress, training_steps_done
+from srpl_sumo.utils.io import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[2]
+TP = Throughput(collect_s_per_step=1 / 300, update_s_per_step={"base": 1 / 600, "srpl": 1 / 400},
+                eval_s_per_step=1 / 300, episode_steps=90, convert_s_per_scenario=1.0, cell_start_s=2.0,
+                checkpoint_bytes={"base": 1_000_000, "srpl": 3_000_000}, net_bytes_per_scenario=50_000,
+                scenario_bytes=20_000, source="test figures")
+
+
+def test_schedule_follows_dependencies_and_cpus():
+    cells = [Cell("d", "data"), Cell("t1", "train", {"num_workers": 2}, ("d",)), Cell("t2", "train", {}, ("d",)),
+             Cell("e1", "eval", {}, ("t1",)), Cell("e2", "eval", {}, ("t2",))]
+    secs = {"d": 1.0, "t1": 10.0, "t2": 4.0, "e1": 1.0, "e2": 1.0}
+    # one CPU: everything in a row
+    assert simulate_wall(cells, secs, 1) == pytest.approx(17.0)
+    # two CPUs: t1 takes both, then t2 and e1 side by side, then e2
+    assert simulate_wall(cells, secs, 2) == pytest.approx(1 + 10 + 4 + 1)
+    # three: t1 (2 CPUs) and t2 together; e2 after t2, e1 after t1
+    assert simulate_wall(cells, secs, 3) == pytest.approx(1 + 10 + 1)
+
+
+def test_paper_plan_counts_the_study():
+    spec = PRESETS["paper"]
+    plan = make_plan(spec, TP, local_cpus=2, cluster_cpus=64)
+    assert plan.cells == {"data": 2, "eval": 402, "obs": 1, "train": 80, "stab": 40}
+    assert plan.env_steps_train == 80 * 3_840_000
+    # Expert on both sets, every agent in-distribution and cross-dataset, WOMD agents at 6 noise levels on 500
+    # scenarios (sigma 0 on 500 is its own cell), the stabilisation observations drive the 1,000 WOMD ones
+    assert plan.eval_episodes == 2 * 1000 + 80 * 2 * 1000 + 40 * 6 * 500 + 1000
+    assert plan.checkpoint_bytes == 40 * 1_000_000 + 40 * 3_000_000
+    assert plan.net_bytes_per_node == 12_000 * 50_000
+    # 64 CPUs: 16 four-CPU training runs at a time, 5 waves after the data cells; 2 cores: one run at a time
+    one_run, data = TP.train_s(3_840_000, True, 4), 2.0 + 6000 * 1.0
+    assert 5 * TP.train_s(3_840_000, False, 4) + data < plan.cluster_wall_s < 6 * one_run + data
+    assert plan.local_wall_s > 80 * TP.train_s(3_840_000, False, 2) > 10 * plan.cluster_wall_s
+    # conversion jobs shorten the data cells
+    faster = make_plan(spec, TP, local_cpus=2, cluster_cpus=64, data_jobs=8)
+    assert faster.cluster_wall_s < plan.cluster_wall_s - 0.8 * (data - data / 8)
+
+
+def _cli():
+    spec = importlib.util.spec_from_file_location("run_matrix_cli", ROOT / "benchmarks" / "run_matrix.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_plan_command_prints_and_runs_nothing(tmp_path, monkeypatch, capsys):
+    cli = _cli()
+    from srpl_sumo.harness.plan import _calibration_key
+
+    store = tmp_path / "calibration.json"
+    store.write_text(json.dumps({_calibration_key(PRESETS["paper"]): asdict(TP)}))
+    monkeypatch.setattr(cli, "CALIBRATION", store)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["--preset", "paper", "--plan", "--cpus", "64"]) == 0
+    text = capsys.readouterr().out
+    assert "cells: 2 data, 80 train, 1 obs, 402 eval, 40 stab (525 in all)" in text
+    assert "training env steps: 307,200,000 (80 runs x 3,840,000)" in text
+    assert "saved test figures" in text and "Ray cluster of 64 CPUs" in text and "checkpoints 152.6 MB" in text
+    assert not (tmp_path / "reports" / "paper").exists()
+
+
+def test_progress_counts_steps_of_running_training_and_finished_evaluations(tmp_path):
+    spec = PRESETS["smoke"]
+    from srpl_sumo.harness import matrix_cells
+
+    cells = matrix_cells(spec)
+    train = next(c for c in cells if c.kind == "train")
+    ev = next(c for c in cells if c.kind == "eval")
+    atomic_write_text(tmp_path / "cells" / train.cell_id / "run" / "progress.csv",
+                      "epoch,env_steps,x\n1,300,0.5\n")
+    assert training_steps_done(tmp_path, train.cell_id) == 300
+    bar = MatrixProgress(spec, cells, {ev.cell_id}, tmp_path, enabled=False)
+    bar.start(train.cell_id)
+    bar.refresh(force=True)
+    assert f"env steps 300/{4 * 600:,}" in bar.bar.postfix
+    assert f"eval episodes {ev.params['count']}/" in bar.bar.postfix
+    bar.finish(train.cell_id, ok=True)
+    assert f"env steps 600/{4 * 600:,}" in bar.bar.postfix and "cells 2/21" in bar.bar.postfix
+    bar.close()

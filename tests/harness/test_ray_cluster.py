@@ -1,0 +1,93 @@
+"""The smoke matrix on a 3-node Ray cluster on this machine with no shared run directory: a worker node
+killed mid-training and the driver killed and restarted; the tables equal the undisturbed local run's.
+
+Each node works in its own scratch folder (and conversion cache); only the driver's run directory is
+compared. The retried training cell must resume from the checkpoint that reached the driver: the
+epoch rows of its timing.csv (wall-clock, so never reproduced by a rerun) written before the kill stay.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from harness_reference import CACHE, ROOT, smoke_tables
+
+from srpl_sumo.harness import PRESETS, RayBackend, matrix_cells, run_matrix
+from srpl_sumo.harness.cells import cell_dir
+
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
+SPEC = PRESETS["smoke"]
+TRAINS = [c.cell_id for c in matrix_cells(SPEC) if c.kind == "train"]
+DRIVER = ("import sys; from srpl_sumo.harness import PRESETS, RayBackend, run_matrix;"
+          "run_matrix(PRESETS['smoke'], sys.argv[1], RayBackend(sys.argv[2], scratch_root=sys.argv[3], sync_s=0.2),"
+          " cache_root=sys.argv[4], progress=False)")
+
+
+def _checkpointed_not_done(run_dir: Path) -> dict[str, str]:
+    """Training cells whose checkpoint reached the driver, unfinished -> header + epoch-1 row of timing.csv."""
+    out = {}
+    for cid in TRAINS:
+        run = cell_dir(run_dir, cid) / "run"
+        if (run / "checkpoints" / "last.pt").is_file() and not (cell_dir(run_dir, cid) / "done.json").exists():
+            lines = (run / "timing.csv").read_text(encoding="utf-8").splitlines(keepends=True) \
+                if (run / "timing.csv").is_file() else []
+            if len(lines) >= 2:
+                out[cid] = "".join(lines[:2])
+    return out
+
+
+def _wait(condition, proc: subprocess.Popen, what: str, timeout_s: float = 300):
+    deadline = time.time() + timeout_s
+    while not (value := condition()):
+        assert proc.poll() is None, f"the driver ended before {what}"
+        assert time.time() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+    return value
+
+
+def test_cluster_without_shared_storage_survives_node_and_driver_kills(reference, tmp_path):
+    pytest.importorskip("ray")
+    import ray
+    from ray.cluster_utils import Cluster
+
+    fast_failure = {"health_check_period_ms": 500, "health_check_failure_threshold": 4}
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "_system_config": fast_failure})
+    workers = [cluster.add_node(num_cpus=1) for _ in range(2)]
+    cluster.wait_for_nodes()
+    out, scratch = tmp_path / "run", tmp_path / "nodes"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(out), cluster.address, str(scratch), str(CACHE)],
+                            cwd=ROOT, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        in_progress = _wait(lambda: _checkpointed_not_done(out), proc, "a checkpoint reached the driver")
+        cluster.remove_node(workers[0], allow_graceful=False)  # one of the two training nodes dies
+        cluster.add_node(num_cpus=1)
+        _wait(lambda: all((cell_dir(out, c) / "done.json").exists() for c in in_progress), proc,
+              "the interrupted training cells finished on the other nodes")
+        os.killpg(proc.pid, signal.SIGKILL)  # then the driver dies
+        proc.wait()
+        assert not (out / "tables").exists()
+        assert not (cell_dir(out, "stab-womd-ppo_lag-srpl-s0") / "done.json").exists()
+        res = run_matrix(SPEC, out, RayBackend(cluster.address, scratch_root=str(scratch), sync_s=0.2),
+                         cache_root=CACHE, progress=False)
+        assert res.ok, res.failed
+        assert res.skipped, "the restarted driver redid everything"
+        assert smoke_tables(out) == smoke_tables(reference)
+        for cid, timing in in_progress.items():  # resumed from the driver's checkpoint, not from scratch
+            after = (cell_dir(out, cid) / "run" / "timing.csv").read_text(encoding="utf-8")
+            assert after.startswith(timing), cid
+        nodes = sorted(p.name for p in scratch.iterdir())
+        assert len(nodes) >= 2 and all((scratch / n / "sumo_nets").is_dir() for n in nodes)  # per-node caches
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        ray.shutdown()
+        cluster.shutdown()
