@@ -40,8 +40,12 @@ def _die_with_parent() -> None:
     except (OSError, AttributeError):
         pass
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the runner's to handle
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+
+
+SINGLE_THREADED = dict.fromkeys(("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"), "1")
+"""Every cell runs BLAS on one thread, whatever the backend: summation order, hence the last bits of every
+result, would otherwise depend on the machine's core count. Set before a worker starts (numpy reads it
+when imported, which a spawned worker does while unpickling its first task)."""
 
 
 class LocalBackend:
@@ -55,9 +59,13 @@ class LocalBackend:
             raise ValueError(f"--workers: must be >= 1, got {workers}")
         self.capacity = workers
         self._pool: cf.ProcessPoolExecutor | None = None
+        self._saved_env: dict[str, str | None] | None = None
 
     def start(self) -> None:
         if self._pool is None:
+            if self._saved_env is None:  # workers spawn on demand while the pool lives: keep it set till close
+                self._saved_env = {k: os.environ.get(k) for k in SINGLE_THREADED}
+                os.environ.update(SINGLE_THREADED)
             self._pool = cf.ProcessPoolExecutor(self.capacity, mp_context=multiprocessing.get_context("spawn"),
                                                 initializer=_die_with_parent)
 
@@ -91,6 +99,12 @@ class LocalBackend:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        for k, v in (self._saved_env or {}).items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        self._saved_env = None
 
 
 class RayBackend:
@@ -126,10 +140,9 @@ class RayBackend:
         except ImportError:
             raise RuntimeError("--backend ray: ray is not installed (pip install 'srpl-sumo[ray]')") from None
         if not ray.is_initialized():
-            single_threaded = dict.fromkeys(("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"), "1")
             kwargs: dict[str, Any] = {  # one BLAS thread, as in the local pool: the same arithmetic
                 "include_dashboard": False, "log_to_driver": False,
-                "runtime_env": {"env_vars": {"PYTHONPATH": _pythonpath(), **single_threaded}}}
+                "runtime_env": {"env_vars": {"PYTHONPATH": _pythonpath(), **SINGLE_THREADED}}}
             if self.address:
                 ray.init(address=self.address, **kwargs)
             else:

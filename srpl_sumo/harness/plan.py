@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import heapq
 import json
+import math
 import os
 import tempfile
 import time
@@ -18,12 +19,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 from srpl_sumo.harness.cells import Cell, matrix_cells
 from srpl_sumo.harness.spec import SYNTHETIC_FLAVOURS, MatrixSpec
 from srpl_sumo.utils.io import atomic_write_json
-
-EPISODE_STEPS_GUESS = 100
-"""Env steps per evaluation episode before anything is measured (progress weights only)."""
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,7 @@ class Throughput:
     eval_s_per_step: float
     """Env step with a deterministic policy, per step."""
     episode_steps: float
-    """Mean evaluation episode length."""
+    """Mean length of the Expert's (log-replay) episodes."""
     convert_s_per_scenario: float
     """Generation/loading plus network conversion of one scenario."""
     cell_start_s: float
@@ -49,6 +49,11 @@ class Throughput:
     scenario_bytes: int
     """One generated scenario pickle."""
     source: str = "calibration"
+    agent_episode_steps: float = 0.0
+    """Mean episode length of the calibration's training run (a young agent's; 0: the Expert's)."""
+
+    def eval_steps(self, agent: str) -> float:
+        return self.episode_steps if agent == "expert" or not self.agent_episode_steps else self.agent_episode_steps
 
     def train_s(self, total_steps: int, srpl: bool, num_workers: int) -> float:
         update = self.update_s_per_step["srpl" if srpl else "base"]
@@ -66,7 +71,7 @@ def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 
     if cell.kind == "train":
         return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap))
     if cell.kind == "eval":
-        return tp.cell_start_s + int(p["count"]) * tp.episode_steps * tp.eval_s_per_step
+        return tp.cell_start_s + int(p["count"]) * tp.eval_steps(p["agent"]) * tp.eval_s_per_step
     if cell.kind == "obs":
         return tp.cell_start_s + spec.dataset(p["dataset"]).val_count * tp.episode_steps * tp.eval_s_per_step
     return tp.cell_start_s  # stab: forward passes only
@@ -115,8 +120,14 @@ def _dir_bytes(path: Path) -> int:
     return sum(f.stat().st_size for f in Path(path).rglob("*") if f.is_file())
 
 
-def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path, srpl: bool) -> tuple[float, float, int]:
-    """(collect s/step, update s/step, checkpoint bytes) of a 2-epoch run, the second epoch timed."""
+def _last_row(csv: Path) -> dict[str, float]:
+    lines = csv.read_text(encoding="utf-8").splitlines()
+    return {k: float(v) if v else float("nan") for k, v in zip(lines[0].split(","), lines[-1].split(","))}
+
+
+def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
+                     srpl: bool) -> tuple[float, float, int, float]:
+    """(collect s/step, update s/step, checkpoint bytes, episode length) of a 2-epoch run, the second timed."""
     from srpl_sumo.algos import TrainConfig, train
 
     steps = 400
@@ -125,11 +136,11 @@ def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
                       env_kwargs={"scenarios": files, "traffic": spec.traffic, "cache_root": str(cache)},
                       **dict(spec.train_overrides))
     run = Path(train(cfg, tmp / f"train-{srpl}", progress=False))
-    last = (run / "timing.csv").read_text(encoding="utf-8").splitlines()
-    head, row = last[0].split(","), last[-1].split(",")
-    t = {k: float(v) for k, v in zip(head, row)}
+    t = _last_row(run / "timing.csv")
+    length = _last_row(run / "progress.csv").get("charts/episode_length", 0.0)
     size = (run / "checkpoints" / "last.pt").stat().st_size + (run / "final.pt").stat().st_size
-    return t["time/collect_s"] / steps, (t["time/s2c_s"] + t["time/update_s"]) / steps, size
+    return (t["time/collect_s"] / steps, (t["time/s2c_s"] + t["time/update_s"]) / steps, size,
+            0.0 if math.isnan(length) else length)
 
 
 def calibrate(spec: MatrixSpec) -> Throughput:
@@ -169,7 +180,8 @@ def calibrate(spec: MatrixSpec) -> Throughput:
             cell_start_s=max(1.0, start_s), checkpoint_bytes={"base": base[2], "srpl": srpl[2]},
             net_bytes_per_scenario=_dir_bytes(cache) // len(scenarios),
             scenario_bytes=sum(Path(f).stat().st_size for f in files) // len(files),
-            source=f"calibration {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC, {os.cpu_count()} cores")
+            source=f"calibration {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC, {os.cpu_count()} cores",
+            agent_episode_steps=float(np.mean([m[3] for m in measured.values()])))
 
 
 def _calibration_key(spec: MatrixSpec) -> str:
@@ -260,10 +272,10 @@ def format_plan(spec: MatrixSpec, plan: Plan) -> str:
              f"cells: {kinds} ({sum(plan.cells.values())} in all)"]
     lines.append(f"training env steps: {plan.env_steps_train:,} ({plan.cells.get('train', 0)} runs x "
                  f"{spec.total_steps:,}); evaluation episodes: {plan.eval_episodes:,} "
-                 f"(~{plan.eval_episodes * tp.episode_steps:,.0f} env steps)")
+                 f"(Expert {tp.episode_steps:.0f} steps per episode, agents ~{tp.eval_steps('agent'):.0f})")
     lines.append(f"throughput ({tp.source}), per core: training {base:,.0f} env steps/s baseline, "
                  f"{srpl:,.0f} SRPL (collection alone {1 / tp.collect_s_per_step:,.0f}); evaluation "
-                 f"{1 / tp.eval_s_per_step:,.0f} steps/s, {tp.episode_steps:.0f} steps per episode; conversion "
+                 f"{1 / tp.eval_s_per_step:,.0f} steps/s; conversion "
                  f"{tp.convert_s_per_scenario:.2f} s per scenario; {tp.cell_start_s:.1f} s per cell start")
     lines.append(f"estimated wall time, local backend ({plan.local_cpus} cores): {_duration(plan.local_wall_s)}")
     if plan.cluster_wall_s is not None:

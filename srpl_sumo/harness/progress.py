@@ -23,6 +23,14 @@ DEFAULT_THROUGHPUT = Throughput(
 """Relative costs of the kinds of work (the progress bar's weights; not a measurement)."""
 
 
+def _or_default(estimate, default):
+    """A cell the cost model cannot read (a hand-made cell list) weighs the same as any other."""
+    try:
+        return estimate()
+    except (KeyError, TypeError, ValueError):
+        return default
+
+
 def training_steps_done(run_dir: Path, cell_id: str) -> int:
     """env_steps of the last row a running training cell's progress.csv holds (0 before its first epoch)."""
     path = cell_dir(run_dir, cell_id) / "run" / "progress.csv"
@@ -46,8 +54,9 @@ class MatrixProgress:
 
         self.run_dir = run_dir
         self.cells = {c.cell_id: c for c in cells}
-        self.seconds = {cid: cell_seconds(c, spec, DEFAULT_THROUGHPUT) for cid, c in self.cells.items()}
-        self.work = {cid: cell_work(c, spec) for cid, c in self.cells.items()}
+        self.seconds = {cid: _or_default(lambda c=c: cell_seconds(c, spec, DEFAULT_THROUGHPUT), 1.0)
+                        for cid, c in self.cells.items()}
+        self.work = {cid: _or_default(lambda c=c: cell_work(c, spec), (0, 0)) for cid, c in self.cells.items()}
         self.finished: set[str] = set(done)
         self.running: set[str] = set()
         self.total_steps = sum(w[0] for w in self.work.values())
