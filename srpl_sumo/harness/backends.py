@@ -131,6 +131,7 @@ class RayBackend:
         self._started_here = False
         self._remote = None
         self._servers: dict[str, Any] = {}
+        self._node_cpus = 1
 
     def start(self) -> None:
         if self._remote is not None:
@@ -149,13 +150,15 @@ class RayBackend:
                 ray.init(num_cpus=self.num_cpus or os.cpu_count() or 1, **kwargs)
                 self._started_here = True
         self.capacity = max(1, int(ray.cluster_resources().get("CPU", 1.0)))
+        # a task asking for more CPUs than any one node has would wait for ever
+        self._node_cpus = max([int(n["Resources"].get("CPU", 0)) for n in ray.nodes() if n.get("Alive")] or [1])
         entry = _ray_entry if self.shared_dir else _ray_transfer_entry
         self._remote = ray.remote(num_cpus=1, max_retries=self.max_retries, retry_exceptions=False)(entry)
 
     def submit(self, fn: Callable[..., dict[str, Any]], *args: Any, cpus: int = 1) -> Any:
         """`args` are run_cell's (cell_fn, cell, run_dir, context)."""
         self.start()
-        task = self._remote.options(num_cpus=min(int(cpus), self.capacity))
+        task = self._remote.options(num_cpus=max(1, min(int(cpus), self.capacity, self._node_cpus)))
         if self.shared_dir:
             return task.remote(fn, *args)
         from srpl_sumo.harness.transfer import start_server
