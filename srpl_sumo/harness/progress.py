@@ -64,7 +64,7 @@ class MatrixProgress:
         start = sum(self.seconds[c] for c in done)
         self.bar = tqdm(total=round(sum(self.seconds.values())), initial=round(start), desc="matrix",
                         disable=not enabled, dynamic_ncols=True, mininterval=1.0, smoothing=0,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}<{remaining}]")
+                        bar_format="{desc}{postfix} {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]")
         self._last_poll = 0.0
         self.refresh(force=True)
 
