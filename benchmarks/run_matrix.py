@@ -108,8 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         backend = make_backend(args.backend, args.workers, args.ray_address, shared_dir=args.shared_run_dir)
         t0 = time.perf_counter()
+        from srpl_sumo.harness.plan import saved_calibration
+
         result = run_matrix(spec, out, backend, cache_root=args.cache, progress=not args.no_progress,
-                            data_jobs=args.data_jobs)
+                            data_jobs=args.data_jobs, throughput=saved_calibration(spec, CALIBRATION))
     except (ValueError, RuntimeError, RunLockedError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

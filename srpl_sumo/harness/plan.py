@@ -189,14 +189,23 @@ def _calibration_key(spec: MatrixSpec) -> str:
                        "overrides": spec.train_overrides}, sort_keys=True)
 
 
-def load_or_calibrate(spec: MatrixSpec, store: Path, fresh: bool = False) -> Throughput:
-    """The saved calibration for these settings (`store`, JSON), else a new one (saved there)."""
-    saved = json.loads(store.read_text(encoding="utf-8")) if store.is_file() else {}
-    key = _calibration_key(spec)
-    if key in saved and not fresh:
-        d = dict(saved[key])
+def saved_calibration(spec: MatrixSpec, store: Path) -> Throughput | None:
+    """The calibration saved in `store` (JSON) for the spec's settings, if any."""
+    try:
+        d = dict(json.loads(store.read_text(encoding="utf-8"))[_calibration_key(spec)])
         d["source"] = f"saved {d['source']}"
         return Throughput(**d)
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def load_or_calibrate(spec: MatrixSpec, store: Path, fresh: bool = False) -> Throughput:
+    """The saved calibration for these settings (`store`, JSON), else a new one (saved there)."""
+    tp = None if fresh else saved_calibration(spec, store)
+    if tp is not None:
+        return tp
+    saved = json.loads(store.read_text(encoding="utf-8")) if store.is_file() else {}
+    key = _calibration_key(spec)
     tp = calibrate(spec)
     saved[key] = asdict(tp)
     store.parent.mkdir(parents=True, exist_ok=True)

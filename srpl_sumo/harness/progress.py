@@ -1,8 +1,8 @@
 """The matrix's progress display: training env steps and evaluation episodes done, with an ETA.
 
-The bar advances in estimated seconds of work (the plan's cost model with default throughput: only the
-proportions between cells matter, the rate is what this run measures), so the ETA covers the evaluation
-still to come and not only the cells finished; a running training cell counts the epochs its
+The bar advances in estimated seconds of work (the plan's cost model, with the saved calibration when
+there is one, else default proportions: only the proportions between cells matter, the rate is what this
+run measures), so the ETA covers the evaluation still to come and not only the cells finished; a running training cell counts the epochs its
 progress.csv already holds.
 """
 
@@ -49,12 +49,15 @@ class MatrixProgress:
     """Counts work of finished and running cells; `refresh()` polls the running training cells."""
 
     def __init__(self, spec: MatrixSpec, cells: Iterable[Cell], done: set[str], run_dir: Path,
-                 enabled: bool = True) -> None:
+                 enabled: bool = True, throughput: Throughput | None = None) -> None:
         from tqdm import tqdm
 
+        tp = throughput or DEFAULT_THROUGHPUT
+
         self.run_dir = run_dir
+        self.enabled = enabled
         self.cells = {c.cell_id: c for c in cells}
-        self.seconds = {cid: _or_default(lambda c=c: cell_seconds(c, spec, DEFAULT_THROUGHPUT), 1.0)
+        self.seconds = {cid: _or_default(lambda c=c: cell_seconds(c, spec, tp), 1.0)
                         for cid, c in self.cells.items()}
         self.work = {cid: _or_default(lambda c=c: cell_work(c, spec), (0, 0)) for cid, c in self.cells.items()}
         self.finished: set[str] = set(done)

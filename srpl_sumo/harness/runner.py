@@ -19,7 +19,7 @@ from typing import Any
 
 from srpl_sumo.harness.backends import Backend, LocalBackend
 from srpl_sumo.harness.cells import Cell, CellFn, describe_failure, execute_cell, is_done, matrix_cells, run_cell
-from srpl_sumo.harness.plan import cell_cpus
+from srpl_sumo.harness.plan import Throughput, cell_cpus
 from srpl_sumo.harness.progress import MatrixProgress
 from srpl_sumo.harness.spec import MatrixSpec
 from srpl_sumo.utils.io import atomic_write_json
@@ -82,11 +82,13 @@ def _check_spec(spec: MatrixSpec, out_dir: Path) -> None:
 def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | None = None, *,
                cell_fn: CellFn = execute_cell, cells: list[Cell] | None = None, report: bool = True,
                cache_root: str | os.PathLike = "sumo_nets", progress: bool = True,
-               on_event: Callable[[str, str], None] | None = None, data_jobs: int = 1) -> MatrixResult:
+               on_event: Callable[[str, str], None] | None = None, data_jobs: int = 1,
+               throughput: Throughput | None = None) -> MatrixResult:
     """Run the matrix into `out_dir` (resuming whatever an earlier call left) and write its report.
 
     `cell_fn` and `cells` exist for tests (a trivial cell function, a hand-made cell list); `on_event`
-    receives ('start' | 'done' | 'failed', cell_id); `data_jobs` processes convert a data cell's scenarios.
+    receives ('start' | 'done' | 'failed', cell_id); `data_jobs` processes convert a data cell's scenarios;
+    `throughput` (a plan's calibration) weighs the cells in the progress display.
     """
     t0 = time.perf_counter()
     out = Path(out_dir).resolve()
@@ -106,7 +108,8 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
         done = {c.cell_id for c in all_cells if is_done(out, c.cell_id)}
         result.skipped = [c.cell_id for c in all_cells if c.cell_id in done]
         context = {"cache_root": str(Path(cache_root).resolve()), "data_jobs": int(data_jobs)}
-        _schedule(spec, all_cells, done, out, backend, cell_fn, context, result, progress, on_event)
+        bar = MatrixProgress(spec, all_cells, done, out, enabled=progress, throughput=throughput)
+        _schedule(all_cells, done, out, backend, cell_fn, context, result, bar, on_event)
         if report:
             from srpl_sumo.harness.report_builder import build_report
 
@@ -134,15 +137,15 @@ def _block_failed(pending: list[Cell], result: MatrixResult, bar) -> None:
                 changed = True
 
 
-def _schedule(spec: MatrixSpec, cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
-              context: Mapping[str, Any], result: MatrixResult, progress: bool,
+def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
+              context: Mapping[str, Any], result: MatrixResult, bar: MatrixProgress,
               on_event: Callable[[str, str], None] | None) -> None:
     pending = [c for c in cells if c.cell_id not in done]
     if not pending:
+        bar.close()
         return
     backend.start()
     running: dict[Any, Cell] = {}
-    bar = MatrixProgress(spec, cells, done, out, enabled=progress)
     try:
         while pending or running:
             _block_failed(pending, result, bar)
@@ -160,7 +163,7 @@ def _schedule(spec: MatrixSpec, cells: list[Cell], done: set[str], out: Path, ba
                         result.failed[c.cell_id] = "dependencies not finished"
                     pending.clear()
                 break
-            for handle in backend.wait_any(list(running), timeout=PROGRESS_POLL_S if progress else None):
+            for handle in backend.wait_any(list(running), timeout=PROGRESS_POLL_S if bar.enabled else None):
                 c = running.pop(handle)
                 try:
                     res = backend.result(handle)
