@@ -242,21 +242,27 @@ class BackgroundTraffic:
         """Cap the commanded speed of each reactive vehicle that has the ego's footprint ahead in its
         path (SUMO's car following sees the ego only on the one lane it is matched to)."""
         x, y, h, length, width = self._ego.pose
-        corners = box_corners(np.array([x]), np.array([y]), np.array([h]), np.array([length]), np.array([width]))[0]
-        r = self._last_rows
-        c, sn = np.cos(self._last_heading), np.sin(self._last_heading)
-        rel = corners[None, :, :] - self._last_front[:, None, :]
-        lon = rel[..., 0] * c[:, None] + rel[..., 1] * sn[:, None]
-        lat = -rel[..., 0] * sn[:, None] + rel[..., 1] * c[:, None]
-        half = 0.5 * self.objects.mean_width_m[r] + EGO_LATERAL_MARGIN_M
-        v, dt = self._last_speed, self._dt
-        gap = lon.min(axis=1) - v * dt  # the positions are one SUMO step old
-        reach = np.maximum(EGO_LOOKAHEAD_M, v * v / (2.0 * EGO_BRAKE_MPS2) + EGO_MIN_GAP_M + 2.0 * v * dt)
-        ahead = ((lon.max(axis=1) > 0) & (gap < reach) & (lat.min(axis=1) <= half) & (lat.max(axis=1) >= -half))
+        v, dt, b = self._last_speed, self._dt, EGO_BRAKE_MPS2
+        dx = x - self._last_front[:, 0]
+        dy = y - self._last_front[:, 1]
+        reach = np.maximum(EGO_LOOKAHEAD_M, v * v * (0.5 / b) + EGO_MIN_GAP_M + 2.0 * v * dt) + 0.5 * (length + width)
+        near = np.flatnonzero(dx * dx + dy * dy < reach * reach)  # cheap cull: most vehicles are far
+        if len(near) == 0:
+            return
+        dx, dy, v, hv = dx[near], dy[near], v[near], self._last_heading[near]
+        c, sn = np.cos(hv), np.sin(hv)
+        lon = dx * c + dy * sn  # the ego's centre in each vehicle's frame (front bumper origin)
+        lat = dy * c - dx * sn
+        rc, rs = np.abs(np.cos(h - hv)), np.abs(np.sin(h - hv))
+        ext_lon = 0.5 * (length * rc + width * rs)  # the ego box's half extents along / across them
+        ext_lat = 0.5 * (length * rs + width * rc)
+        half = 0.5 * self.objects.mean_width_m[self._last_rows[near]] + EGO_LATERAL_MARGIN_M
+        gap = lon - ext_lon - v * dt  # the positions are one SUMO step old
+        ahead = (lon + ext_lon > 0) & (gap < reach[near]) & (np.abs(lat) <= half + ext_lat)
         if ahead.any():  # the speed that still stops EGO_MIN_GAP_M short after one more step
-            b, g = EGO_BRAKE_MPS2, np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0)
-            safe = -b * dt + np.sqrt((b * dt) ** 2 + 2.0 * b * g)
-            guide[r[ahead]] = np.minimum(guide[r[ahead]], safe)
+            g = np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0)
+            rows = self._last_rows[near[ahead]]
+            guide[rows] = np.minimum(guide[rows], -b * dt + np.sqrt((b * dt) ** 2 + 2.0 * b * g))
 
     def _insert(self, p: ReactivePlan, step: int) -> None:
         vehicle = self.sumo.vehicle
