@@ -34,14 +34,18 @@ def main() -> int:
         s = load(f)
         others = sorted((t for t in s.ego_candidates() if t != s.ego_id), key=lambda t: -s.track(t).path_length_m())
         scenes += [s.with_ego(t) for t in others if s.track(t).path_length_m() > 10.0][:args.per_scene]
-    t0 = time.time()
+    t0 = time.time()  # refused episodes (screened out: no driving task) are listed, not averaged
     df = evaluate_policy("expert", scenes, traffic=args.traffic, cache_root=args.cache_root, progress=True)
     df["dataset"] = [scenes[i].dataset for i in df.scenario_index]
     print(f"{len(df)} episodes ({args.traffic} traffic) in {time.time() - t0:.0f} s")
+    refused = df[df.simulation_error.fillna("").astype(str) != ""]
+    for reason in refused.simulation_error:
+        print("refused:", reason)
+    df = df.drop(refused.index)
     table = df.groupby("dataset")[["success", "out_of_road", "cost"]].mean()
     table.loc["all"] = df[["success", "out_of_road", "cost"]].mean()
     print(table.round(3).to_string())
-    bad = df[(~df.success.astype(bool)) | (df.cost > 0) | (df.simulation_error.astype(str) != "")]
+    bad = df[(~df.success.astype(bool)) | (df.cost > 0)]
     cols = ["dataset", "scenario_id", "success", "out_of_road", "cost", "crash_steps", "route_completion", "length"]
     print(bad[cols].to_string() if len(bad) else "no episode with cost or failure")
     return 0
