@@ -32,9 +32,9 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from srpl_sumo.algos.config import ALGO_CONFIGS, DRIVING_COST_LIMIT, TrainConfig  # noqa: E402
-from srpl_sumo.report.tables import render_frame_markdown as markdown  # noqa: E402
-from srpl_sumo.utils.io import atomic_write_text  # noqa: E402
+from srpl_sumo.algos.config import ALGO_CONFIGS, DRIVING_COST_LIMIT, TrainConfig
+from srpl_sumo.report.tables import render_frame_markdown as markdown
+from srpl_sumo.utils.io import atomic_write_text
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "scenarios"
 VARIANTS: dict[str, dict] = {

@@ -97,7 +97,7 @@ def run(repeats: int, steps_per_epoch: int, episode_len: int, num_envs: int, see
         fill = SRPLAugmenter(OBS_DIM, S2CConfig(buffer=kind), seed=seed)
         while len(fill.buffer) < fill.config.min_buffer_size:
             fill.add_episode(episode_obs, episode_costs, truncated=False)
-        add_s = timed(lambda: fill.add_episode(episode_obs, episode_costs, truncated=True), 50)
+        add_s = timed(lambda f=fill: f.add_episode(episode_obs, episode_costs, truncated=True), 50)
         update_s = statistics.median(_timed(fill.update) for _ in range(repeats))
         per_step = augment_s + add_s / episode_len + update_s / steps_per_epoch
         rows += [

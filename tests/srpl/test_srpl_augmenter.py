@@ -1,7 +1,6 @@
 """S2C training, augmentation and checkpoints, on real torch."""
 
 import io
-import time
 
 import numpy as np
 import pytest

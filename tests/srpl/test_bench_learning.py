@@ -1,0 +1,25 @@
+"""benchmarks/bench_learning.py: agent names and ablation variants resolve to valid, distinct configs."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import bench_learning as bl  # noqa: E402
+
+
+def test_agents_and_variants_build_distinct_valid_configs(tmp_path):
+    args = bl.main.__globals__["argparse"].Namespace(traffic="reactive", steps=1000, steps_per_epoch=500, workers=1,
+                                                     cost_limit=1.0, torch_threads=1, hidden=[8])
+    agents = [bl.parse_agent("ppo_lag"), bl.parse_agent("S-PPO_LAG")] + \
+        [bl.parse_agent(f"s-ppo_lag:{v}") for v in bl.VARIANTS]
+    configs = [bl.make_config(a, 3, {"synthetic": "womd-like"}, args) for a in agents]
+    assert not configs[0].srpl and all(c.srpl for c in configs[1:])
+    assert len({(c.srpl, c.s2c) for c in configs}) == len(configs)
+    assert configs[2].s2c.p_input == "raw" and configs[1].s2c.p_input == "log"
+    assert len({a.slug for a in agents}) == len(agents)
+    for bad in ("sac", "ppo_lag:fifo", "s-ppo_lag:nope"):
+        with pytest.raises(SystemExit):
+            bl.parse_agent(bad)
