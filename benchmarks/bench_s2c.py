@@ -158,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--history-states", type=int, default=1_000_000,
                    help="states to pour into the history buffer for its memory line (0: skip)")
+    p.add_argument("--history-cost-rate", type=float, default=0.005,
+                   help="per-step probability of a violation in those states' episodes")
     p.add_argument("--json", type=Path, default=None, help="also write the rows and versions here")
     args = p.parse_args(argv)
     if args.threads is not None:
@@ -166,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), repeats {args.repeats}, "
           f"seed {args.seed}")
     print(_table(rows))
-    memory = history_memory(args.history_states, 150, 0.005, args.seed) if args.history_states else ""
+    memory = history_memory(args.history_states, 150, args.history_cost_rate, args.seed) if args.history_states else ""
     if memory:
         print(memory)
     if args.json is not None:
