@@ -11,7 +11,8 @@ user set is split by content: each scenario's bytes hashed with the split seed g
 [0, 1); those below `val / (train + val)` are validation, the others training, each taken in hash
 order. Adding files never moves a scenario from one side to the other (it can only be displaced from
 the selection by a new one earlier in hash order). Only when a side runs out of usable scenarios
-(a set smaller than requested) does it borrow the other side's last ones.
+(a set no larger than requested) does it borrow what the other side left untried, and validation, if
+still short, training's last ones.
 """
 
 from __future__ import annotations
@@ -96,6 +97,10 @@ class _Preparer:
         self.bar = tqdm(total=total, desc=desc, unit="scenario", leave=False, mininterval=2.0, disable=not progress)
         self.failed: list[dict[str, str]] = []
         self.stats: dict[str, dict[str, Any]] = {}
+        self.tried: set[Item] = set()
+
+    def untried(self, items: list[Item]) -> list[Item]:
+        return [it for it in items if it not in self.tried]
 
     def usable(self, items: list[Item], needed: int) -> list[str]:
         """Paths of the first `needed` usable items, in item order (failures recorded)."""
@@ -106,9 +111,10 @@ class _Preparer:
             pos += len(chunk)
             results = (self.pool.map(prepare, chunk, [self.cache] * len(chunk)) if self.pool
                        else (prepare(i, self.cache) for i in chunk))
-            for r in results:
+            for item, r in zip(chunk, results):
                 if len(out) >= needed:
-                    continue  # converted beyond the need by the window: cached, not used
+                    continue  # converted beyond the need by the window: cached, left untried
+                self.tried.add(item)
                 if r["ok"]:
                     out.append(r["path"])
                     self.stats[r["path"]] = r["stats"]
@@ -171,9 +177,14 @@ def _split_user(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str], l
     places = {it: content_place(it, p.split_seed) for it in items}
     cut = p.val_count / (p.val_count + p.train_count)
     ordered = sorted(items, key=lambda it: (places[it], it.label))
-    val = prep.usable([it for it in ordered if places[it] < cut], p.val_count)
-    train = prep.usable([it for it in ordered if places[it] >= cut], p.train_count)
-    if len(val) < p.val_count and len(train) > 1:  # a small set: validation borrows training's last
+    val_side = [it for it in ordered if places[it] < cut]
+    train_side = [it for it in ordered if places[it] >= cut]
+    val = prep.usable(val_side, p.val_count)
+    train = prep.usable(train_side, p.train_count)
+    # a side that ran out borrows what the other side left untried, then (validation) training's last
+    train += prep.usable(prep.untried(val_side), p.train_count - len(train))
+    val += prep.usable(prep.untried(train_side), p.val_count - len(val))
+    if len(val) < p.val_count and len(train) > 1:
         take = min(p.val_count - len(val), len(train) - 1)
         val, train = val + train[len(train) - take:], train[:len(train) - take]
     if len(train) < p.train_count and len(val) > 1 and len(train) == 0:
