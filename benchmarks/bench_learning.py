@@ -32,7 +32,8 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from srpl_sumo.algos.config import ALGO_CONFIGS, DRIVING_COST_LIMIT, TrainConfig
+from srpl_sumo.algos.config import DRIVING_COST_LIMIT, TrainConfig
+from srpl_sumo.algos.registry import ALGORITHMS
 from srpl_sumo.report.tables import render_frame_markdown as markdown
 from srpl_sumo.utils.io import atomic_write_text
 
@@ -70,8 +71,8 @@ def parse_agent(text: str) -> Agent:
     name, _, variant = text.lower().partition(":")
     srpl = name.startswith("s-")
     algo = name[2:] if srpl else name
-    if algo not in ALGO_CONFIGS:
-        raise SystemExit(f"--agents: {text}: unknown algorithm {algo!r} (one of {sorted(ALGO_CONFIGS)})")
+    if algo not in ALGORITHMS:
+        raise SystemExit(f"--agents: {text}: unknown algorithm {algo!r} (one of {sorted(ALGORITHMS)})")
     if variant and (not srpl or variant not in VARIANTS):
         raise SystemExit(f"--agents: {text}: variants ({sorted(VARIANTS)}) apply to SRPL agents (s-ALGO:VARIANT)")
     return Agent(algo, srpl, variant)
