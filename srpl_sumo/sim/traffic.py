@@ -242,14 +242,16 @@ class BackgroundTraffic:
         """Cap the commanded speed of each reactive vehicle that has the ego's footprint ahead in its
         path (SUMO's car following sees the ego only on the one lane it is matched to)."""
         x, y, h, length, width = self._ego.pose
-        v, dt, b = self._last_speed, self._dt, EGO_BRAKE_MPS2
-        dx = x - self._last_front[:, 0]
-        dy = y - self._last_front[:, 1]
-        reach = np.maximum(EGO_LOOKAHEAD_M, v * v * (0.5 / b) + EGO_MIN_GAP_M + 2.0 * v * dt) + 0.5 * (length + width)
-        near = np.flatnonzero(dx * dx + dy * dy < reach * reach)  # cheap cull: most vehicles are far
+        dt, b = self._dt, EGO_BRAKE_MPS2
+        d = (x, y) - self._last_front
+        top = float(self._last_speed.max())
+        far = max(EGO_LOOKAHEAD_M, top * top * (0.5 / b) + EGO_MIN_GAP_M + 2.0 * top * dt) + 0.5 * (length + width)
+        near = np.flatnonzero(np.einsum("ij,ij->i", d, d) < far * far)  # cheap cull: most vehicles are far
         if len(near) == 0:
             return
-        dx, dy, v, hv = dx[near], dy[near], v[near], self._last_heading[near]
+        v, hv = self._last_speed[near], self._last_heading[near]
+        dx, dy = d[near, 0], d[near, 1]
+        reach = np.maximum(EGO_LOOKAHEAD_M, v * v * (0.5 / b) + EGO_MIN_GAP_M + 2.0 * v * dt)
         c, sn = np.cos(hv), np.sin(hv)
         lon = dx * c + dy * sn  # the ego's centre in each vehicle's frame (front bumper origin)
         lat = dy * c - dx * sn
@@ -258,7 +260,7 @@ class BackgroundTraffic:
         ext_lat = 0.5 * (length * rs + width * rc)
         half = 0.5 * self.objects.mean_width_m[self._last_rows[near]] + EGO_LATERAL_MARGIN_M
         gap = lon - ext_lon - v * dt  # the positions are one SUMO step old
-        ahead = (lon + ext_lon > 0) & (gap < reach[near]) & (np.abs(lat) <= half + ext_lat)
+        ahead = (lon + ext_lon > 0) & (gap < reach) & (np.abs(lat) <= half + ext_lat)
         if ahead.any():  # the speed that still stops EGO_MIN_GAP_M short after one more step
             g = np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0)
             rows = self._last_rows[near[ahead]]
