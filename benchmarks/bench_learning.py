@@ -258,6 +258,7 @@ def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.Da
             line, = axes[0, 0].plot(df["env_steps"], df["target_accuracy"], label=f"{label} target")
             axes[0, 0].plot(df["env_steps"], df["majority_accuracy"], ls=":", color=line.get_color(),
                             label=f"{label} majority bin")
+            axes[0, 0].plot(df["env_steps"], df["accuracy"], ls="--", color=line.get_color(), label=f"{label} online")
             axes[0, 1].plot(df["env_steps"], df["target_ece"], color=line.get_color(), label=f"{label} target")
             axes[0, 1].plot(df["env_steps"], df["ece"], ls="--", color=line.get_color(), label=f"{label} online")
         axes[0, 0].set_title("S2C held-out top-1 accuracy")
