@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
-import bench_learning as bl  # noqa: E402
+import bench_learning as bl
 
 
 def test_agents_and_variants_build_distinct_valid_configs(tmp_path):
