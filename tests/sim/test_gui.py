@@ -64,7 +64,7 @@ def test_gui_session_runs_the_same_episode_as_libsumo(display, womd_file, tmp_pa
         run = []
         for a in actions:
             obs, reward, term, trunc, info = env.step(a)
-            run.append((obs, reward, env.traffic.frame(env.prep.first_step + env.t).corners))
+            run.append((obs, reward, env.traffic.frame(env.prep.first_step + env.ep.t).corners))
             if term or trunc:
                 break
         assert env.traffic.num_active > 0  # SUMO drives vehicles in this scene
