@@ -64,9 +64,8 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
             except (RuntimeError, ValueError, OSError) as e:
                 rows.append({"episode": k, "scenario_index": index, "scenario_id": "", "simulation_error": str(e)})
                 continue
-            mode = policy if isinstance(policy, str) else None
             record = video_dir is not None and (video_episodes is None or k < int(video_episodes))
-            info, frames = _run_episode(env, base, policy, mode, rng, obs, record)
+            info, frames = _run_episode(env, base, policy, rng, obs, record)
             ep = info["episode"]
             row = {**{c: ep[c] for c in EPISODE_COLUMNS}, "episode": k, "scenario_index": index,
                    "outcome": ep.get("outcome", ""), "simulation_error": info.get("simulation_error", "")}
@@ -91,7 +90,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     return df[lead + [c for c in df.columns if c not in lead]]
 
 
-def _run_episode(env: Any, base: Any, policy: Any, mode: str | None, rng: np.random.Generator, obs: np.ndarray,
+def _run_episode(env: Any, base: Any, policy: Any, rng: np.random.Generator, obs: np.ndarray,
                  record: bool) -> tuple[dict, list[np.ndarray]]:
     """Step one episode to its end; with `record`, a frame after the reset and after every step."""
     s2c = _s2c_hook(policy) if record else None
@@ -104,13 +103,7 @@ def _run_episode(env: Any, base: Any, policy: Any, mode: str | None, rng: np.ran
             frames.append(base.render())
         if done:
             return info, frames
-        if mode == "random":
-            action = rng.uniform(-1.0, 1.0, 2)
-        elif mode == "expert":
-            action = np.zeros(2)
-        else:
-            action = np.asarray(policy.act(obs[None, :], deterministic=True)).reshape(-1)[:2]
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(policy_action(policy, obs, rng))
         done = terminated or truncated
 
 
@@ -127,3 +120,11 @@ def _s2c_hook(policy: Any):
         return p.detach().cpu().numpy().reshape(-1)
 
     return probs
+
+
+def policy_action(policy: Any, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The evaluated action for one observation: "random" draws uniformly, "expert" sends zeros (the env replays
+    the log), a policy acts deterministically."""
+    if isinstance(policy, str):
+        return rng.uniform(-1.0, 1.0, 2) if policy == "random" else np.zeros(2)
+    return np.asarray(policy.act(obs[None, :], deterministic=True)).reshape(-1)[:2]

@@ -30,6 +30,7 @@ def watch(policy: Any, scenario: str | os.PathLike, traffic: str = "reactive", s
     """
     from ..env.driving_env import DrivingConfig, ScenarioDrivingEnv
     from ..sim.gui import GuiSession
+    from .episodes import policy_action
 
     config = DrivingConfig()
     if policy == "expert":
@@ -50,13 +51,7 @@ def watch(policy: Any, scenario: str | os.PathLike, traffic: str = "reactive", s
             gui.step()
         steps, done = 0, False
         while not done and (max_steps is None or steps < max_steps):
-            if policy == "random":
-                action = rng.uniform(-1.0, 1.0, 2)
-            elif policy == "expert":
-                action = np.zeros(2)
-            else:
-                action = np.asarray(policy.act(obs[None, :], deterministic=True)).reshape(-1)[:2]
-            obs, reward, terminated, truncated, info = env.step(action)
+            obs, reward, terminated, truncated, info = env.step(policy_action(policy, obs, rng))
             if env.traffic_mode != "reactive":
                 gui.step()
             steps += 1
