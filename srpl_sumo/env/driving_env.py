@@ -20,6 +20,7 @@ from ..sim.geometry import box_circles, box_corners, boxes_overlap
 from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame, SumoEgo
+from ..utils.geometry import wrap_scalar as _wrap
 from .config import EGO_CONTROLS, DrivingConfig
 from .episode import EpisodeState, StepEvents, StepOutcome
 from .prepare import MIN_ROUTE_M, PreparedScenario, prepare_scenario
@@ -382,10 +383,6 @@ class ScenarioDrivingEnv(gym.Env):
 
 _NO_KINDS = np.zeros(0, np.int64)
 
-
-def _wrap(angle_rad: float) -> float:
-    """A scalar angle wrapped to [-pi, pi) without a numpy round trip."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _crashes(ego_box: np.ndarray, corners: np.ndarray, circles: tuple[np.ndarray, np.ndarray],

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
+from ..utils.geometry import wrap_scalar as _wrap
 from .episode import EpisodeState, StepEvents, StepOutcome
 from .reward import reward_terms, step_cost
 
@@ -185,6 +186,3 @@ def make_rules(config: DrivingConfig) -> PaperRules | MetaDriveRules:
     """The rule set `config.rules` names."""
     return MetaDriveRules(config) if config.rules == "metadrive" else PaperRules(config)
 
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

@@ -7,12 +7,19 @@ length (along the heading) and width.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Angle wrapped to [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def wrap_scalar(angle_rad: float) -> float:
+    """One float angle wrapped to [-pi, pi), without a numpy round trip (the env's per-step headings)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length_m: np.ndarray,
