@@ -6,7 +6,8 @@ the IDM of vType `bg`; each step they are asked for their logged speed with `set
 SUMO's default speed mode is capped by the car-following safe speed, so they still brake for what is
 ahead of them, the ego included; as SUMO sees the ego on one lane only, the command is also capped for
 vehicles that have any part of the ego's footprint ahead in their path (`_brake_for_ego`), and each
-vehicle's speed factor is lifted so that the map's speed limit does not hold a faster logged driver back. Parked, unrouted and non-vehicle objects are replayed.
+vehicle's speed factor is lifted so that the map's speed limit does not hold a faster logged driver back.
+Parked, unrouted and non-vehicle objects are replayed.
 Objects appear and disappear with their log validity; reactive vehicles leave at their arrival step.
 """
 
@@ -249,22 +250,22 @@ class BackgroundTraffic:
         near = np.flatnonzero(np.einsum("ij,ij->i", d, d) < far * far)  # cheap cull: most vehicles are far
         if len(near) == 0:
             return
-        v, hv = self._last_speed[near], self._last_heading[near]
-        dx, dy = d[near, 0], d[near, 1]
-        reach = np.maximum(EGO_LOOKAHEAD_M, v * v * (0.5 / b) + EGO_MIN_GAP_M + 2.0 * v * dt)
-        c, sn = np.cos(hv), np.sin(hv)
-        lon = dx * c + dy * sn  # the ego's centre in each vehicle's frame (front bumper origin)
-        lat = dy * c - dx * sn
-        rc, rs = np.abs(np.cos(h - hv)), np.abs(np.sin(h - hv))
-        ext_lon = 0.5 * (length * rc + width * rs)  # the ego box's half extents along / across them
-        ext_lat = 0.5 * (length * rs + width * rc)
-        half = 0.5 * self.objects.mean_width_m[self._last_rows[near]] + EGO_LATERAL_MARGIN_M
-        gap = lon - ext_lon - v * dt  # the positions are one SUMO step old
-        ahead = (lon + ext_lon > 0) & (gap < reach) & (np.abs(lat) <= half + ext_lat)
-        if ahead.any():  # the speed that still stops EGO_MIN_GAP_M short after one more step
-            g = np.maximum(gap[ahead] - EGO_MIN_GAP_M, 0.0)
-            rows = self._last_rows[near[ahead]]
-            guide[rows] = np.minimum(guide[rows], -b * dt + np.sqrt((b * dt) ** 2 + 2.0 * b * g))
+        # the few near vehicles in plain floats: a dozen numpy calls would cost more than the arithmetic
+        rows = self._last_rows[near]
+        for row, v, hv, (dx, dy), half in zip(rows.tolist(), self._last_speed[near].tolist(),
+                                             self._last_heading[near].tolist(), d[near].tolist(),
+                                             self.objects.mean_width_m[rows].tolist()):
+            reach = max(EGO_LOOKAHEAD_M, v * v * (0.5 / b) + EGO_MIN_GAP_M + 2.0 * v * dt)
+            c, sn = math.cos(hv), math.sin(hv)
+            lon = dx * c + dy * sn  # the ego's centre in the vehicle's frame (front bumper origin)
+            lat = dy * c - dx * sn
+            rc, rs = abs(math.cos(h - hv)), abs(math.sin(h - hv))
+            ext_lon = 0.5 * (length * rc + width * rs)  # the ego box's half extents along / across it
+            ext_lat = 0.5 * (length * rs + width * rc)
+            gap = lon - ext_lon - v * dt  # the positions are one SUMO step old
+            if lon + ext_lon > 0 and gap < reach and abs(lat) <= 0.5 * half + EGO_LATERAL_MARGIN_M + ext_lat:
+                g = max(gap - EGO_MIN_GAP_M, 0.0)  # the speed that still stops EGO_MIN_GAP_M short one step on
+                guide[row] = min(guide[row], -b * dt + math.sqrt((b * dt) ** 2 + 2.0 * b * g))
 
     def _insert(self, p: ReactivePlan, step: int) -> None:
         vehicle = self.sumo.vehicle
