@@ -107,10 +107,6 @@ class ScenarioDrivingEnv(gym.Env):
         self.render_config = render_config  # srpl_sumo.env.render.RenderConfig (size, scale, lidar); None: defaults
         self.render_extras: dict[str, Any] = {}  # overlay: "s2c" (an SRPL agent's S2C distribution), short scalars
         self._renderer = None
-        if render_mode == "human":
-            from .render import show_after_steps
-
-            show_after_steps(self)
         self._sources = _scenario_sources(scenarios, synthetic, synthetic_count, synthetic_seed, scenario_objects)
         if not self._sources:
             raise ValueError("scenarios: no scenario given (pass scenarios=, synthetic= or scenario_objects=)")
@@ -172,6 +168,8 @@ class ScenarioDrivingEnv(gym.Env):
             try:
                 obs, info = self._start_episode(index)
                 info["scenarios_skipped"] = len(self._failed)  # screened out or unreadable, when sampling
+                if self.render_mode == "human":  # Gymnasium: human mode shows each reset and step
+                    self.render()
                 return obs, info
             except SimulationError as e:  # a broken SUMO state: restart it and try again
                 last_error = str(e)
@@ -233,6 +231,8 @@ class ScenarioDrivingEnv(gym.Env):
         info = self._info(events, outcome)
         if outcome.outcome is not None and events.sim_error is not None:
             self.session.close()  # the next reset starts a clean SUMO
+        if self.render_mode == "human":
+            self.render()
         return obs, outcome.reward, outcome.terminated, outcome.truncated, info
 
     # ------------------------------------------------------------------ the step's hooks, in order

@@ -419,23 +419,3 @@ class EnvRenderer:
     def close(self) -> None:
         if self.window is not None:
             self.window.close()
-
-
-def show_after_steps(env: Any) -> None:
-    """Human mode: show a frame after every reset and step, as Gymnasium's contract asks.
-
-    Done by wrapping the instance's bound methods so that the env's own step()/reset() stay untouched.
-    """
-    step, reset = env.step, env.reset
-
-    def step_and_show(action):
-        out = step(action)
-        env.render()
-        return out
-
-    def reset_and_show(*, seed=None, options=None):
-        out = reset(seed=seed, options=options)
-        env.render()
-        return out
-
-    env.step, env.reset = step_and_show, reset_and_show
