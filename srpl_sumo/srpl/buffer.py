@@ -8,6 +8,15 @@ import numpy as np
 import torch
 
 
+def _labelled_batch(owner: str, obs: np.ndarray, bins: np.ndarray, obs_dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """States (N, obs_dim) float32 and their bins (N,) int64, or a one-line error naming the buffer."""
+    obs = np.asarray(obs, dtype=np.float32)
+    bins = np.asarray(bins, dtype=np.int64)
+    if obs.ndim != 2 or obs.shape[1] != obs_dim or bins.shape != (obs.shape[0],):
+        raise ValueError(f"{owner}.add: expected obs (N, {obs_dim}) and bins (N,), got {obs.shape} and {bins.shape}")
+    return obs, bins
+
+
 class LabelBuffer:
     """Fixed-capacity (state, bin) store; adding past capacity overwrites the oldest entries."""
 
@@ -25,11 +34,7 @@ class LabelBuffer:
         return self._size
 
     def add(self, obs: np.ndarray, bins: np.ndarray) -> None:
-        obs = np.asarray(obs, dtype=np.float32)
-        bins = np.asarray(bins, dtype=np.int64)
-        if obs.ndim != 2 or obs.shape[1] != self.obs_dim or bins.shape != (obs.shape[0],):
-            raise ValueError(f"LabelBuffer.add: expected obs (N, {self.obs_dim}) and bins (N,), "
-                             f"got {obs.shape} and {bins.shape}")
+        obs, bins = _labelled_batch("LabelBuffer", obs, bins, self.obs_dim)
         n = obs.shape[0]
         if n > self.capacity:
             obs, bins, n = obs[-self.capacity:], bins[-self.capacity:], self.capacity
@@ -116,11 +121,7 @@ class HistoryBuffer:
         self._obs[b] = grown
 
     def add(self, obs: np.ndarray, bins: np.ndarray) -> None:
-        obs = np.asarray(obs, dtype=np.float32)
-        bins = np.asarray(bins, dtype=np.int64)
-        if obs.ndim != 2 or obs.shape[1] != self.obs_dim or bins.shape != (obs.shape[0],):
-            raise ValueError(f"HistoryBuffer.add: expected obs (N, {self.obs_dim}) and bins (N,), "
-                             f"got {obs.shape} and {bins.shape}")
+        obs, bins = _labelled_batch("HistoryBuffer", obs, bins, self.obs_dim)
         if bins.size and (bins.min() < 0 or bins.max() >= self.n_bins):
             raise ValueError(f"HistoryBuffer.add: bins must lie in [0, {self.n_bins}), got {bins.min()}..{bins.max()}")
         cap = self.bin_capacity
