@@ -1,7 +1,7 @@
 """Do agents learn here, and how fast: train agents for a budget and seeds, then drive train and held-out scenes.
 
     python benchmarks/bench_learning.py [--agents ppo_lag s-ppo_lag] [--ablation] [--steps 1000000]
-        [--seeds 0 1 2] [--train PATH ...] [--heldout PATH ...] [--synthetic womd-like --train-count 200
+        [--seeds 0 1 2] [--rules metadrive|paper] [--train PATH ...] [--heldout PATH ...] [--synthetic womd-like --train-count 200
         --heldout-count 50] [--workers 2] [--out reports/bench_learning] [--no-eval]
 
 Agents: an algorithm name (`ppo_lag`), `s-<algo>` for SRPL with srpl_sumo.srpl's defaults, or
@@ -101,7 +101,8 @@ def make_config(agent: Agent, seed: int, env_kwargs: dict, args: argparse.Namesp
         from srpl_sumo.srpl import S2CConfig
 
         s2c = S2CConfig(**VARIANTS.get(agent.variant, {}))
-    return TrainConfig(algo=agent.algo, env_kwargs={**env_kwargs, "traffic": args.traffic}, total_steps=args.steps,
+    return TrainConfig(algo=agent.algo, env_kwargs={**env_kwargs, "traffic": args.traffic, "rules": args.rules},
+                       total_steps=args.steps,
                        steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, seed=seed,
                        cost_limit=args.cost_limit, srpl=agent.srpl, s2c=s2c, torch_threads=args.torch_threads,
                        hidden_sizes=tuple(args.hidden))
@@ -139,8 +140,9 @@ def train_all(runs: list[tuple[Agent, int, TrainConfig, Path]]) -> None:
     print(f"training: {done}/{total} steps; {_eta(done, total, start, done0)}", flush=True)
 
 
-def evaluate_all(runs: list, splits: dict[str, list], traffic: str) -> dict[tuple[str, int, str], pd.DataFrame]:
+def evaluate_all(runs: list, splits: dict[str, list], traffic: str, rules: str) -> dict[tuple[str, int, str], pd.DataFrame]:
     from srpl_sumo.algos import load_policy
+    from srpl_sumo.env.driving_env import DrivingConfig
     from srpl_sumo.evaluation import evaluate_policy
 
     out = {}
@@ -153,7 +155,8 @@ def evaluate_all(runs: list, splits: dict[str, list], traffic: str) -> dict[tupl
             if not path.exists():
                 policy = policy or load_policy(run_dir)
                 print(f"evaluate {agent.label} seed {seed} on {split} ({len(scenes)} scene sources)", flush=True)
-                df = evaluate_policy(policy, scenes, traffic=traffic, episodes=None, seed=seed, progress=True)
+                df = evaluate_policy(policy, scenes, traffic=traffic, episodes=None, seed=seed, progress=True,
+                                     config=DrivingConfig(rules=rules))
                 atomic_write_text(path, df.to_csv(index=False))
             out[(agent.slug, seed, split)] = pd.read_csv(path, keep_default_na=False, na_values=[""])
     return out
@@ -286,6 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-count", type=int, default=200)
     p.add_argument("--heldout-count", type=int, default=50)
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    p.add_argument("--rules", choices=("paper", "metadrive"), default="metadrive",
+                   help="task rules of training and evaluation (default metadrive, as the matrix presets; "
+                        "DESIGN.md, 'Why agents learned late')")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--torch-threads", type=int, default=1)
     p.add_argument("--cost-limit", type=float, default=DRIVING_COST_LIMIT)
@@ -307,10 +313,10 @@ def main(argv: list[str] | None = None) -> int:
             run_dirs[(agent.slug, seed)] = run_dir
     print(f"bench_learning: {len(agents)} agents x {len(args.seeds)} seeds x {args.steps} steps; {described}")
     train_all(runs)
-    report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers\n"]
+    report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers, rules {args.rules}\n"]
     if not args.no_eval:
         splits = {"train": train_scenes, "heldout": heldout_scenes}
-        evals = evaluate_all(runs, splits, args.traffic)
+        evals = evaluate_all(runs, splits, args.traffic, args.rules)
         table = results_table(agents, args.seeds, evals, [s for s, v in splits.items() if v])
         report.append("## Final deterministic policies (mean over seeds, std over seeds)\n\n" + markdown(table))
         if heldout_scenes:

@@ -11,7 +11,10 @@ observation 156):
   actor alone (what acting needs);
 - a whole PPOLag update (`--update-samples` samples, a fixed number of passes) with the critics' steps on
   their own threads beside the actor's (update_threads 2, single-threaded ops) against the sequential update
-  on one thread and on two intra-op threads; the threaded one must give the same weights as one thread.
+  on one thread and on two intra-op threads; the threaded one must give the same weights as one thread;
+- the roofline: the floating-point work of one PPO minibatch (forward and backward of the three networks,
+  counted from the layer shapes) over its measured time, against the best rate torch's GEMM reaches on this
+  machine (a 1024^3 product, all cores), and the lower bound that rate puts on an epoch's update.
 """
 
 from __future__ import annotations
@@ -93,6 +96,26 @@ def minibatch_ms(fused: bool, repeats: int) -> float:
     return _median_ms(step, 40, repeats)
 
 
+def minibatch_gflop(batch: int = MINIBATCH) -> float:
+    """FLOPs of one PPO minibatch from the layer shapes: per Linear, 2*B*in*out forward, as much again for
+    the weight gradient and for the input gradient (none for the first layer: the observation needs none),
+    three networks (actor, two critics). Elementwise work and Adam are left out: a lower bound."""
+    sizes = (OBS_DIM,) + HIDDEN
+    flops = 0.0
+    for net_out in (ACT_DIM, 1, 1):
+        dims = sizes + (net_out,)
+        for k, (i, o) in enumerate(zip(dims[:-1], dims[1:])):
+            flops += 2 * batch * i * o * (2 if k == 0 else 3)
+    return flops / 1e9
+
+
+def gemm_peak_gflops(repeats: int) -> float:
+    """GFLOP/s of a 1024 x 1024 x 1024 float32 product on torch's current thread count (the best case)."""
+    a, b = torch.rand(1024, 1024), torch.rand(1024, 1024)
+    ms = _median_ms(lambda: a @ b, 10, repeats)
+    return 2 * 1024 ** 3 / (ms / 1e3) / 1e9
+
+
 def rollout_us(repeats: int) -> dict[str, float]:
     from srpl_sumo.algos import TrainConfig
     from srpl_sumo.algos.core.normalize import RunningNormalizer
@@ -167,12 +190,24 @@ def main(argv: list[str] | None = None) -> int:
           f"| actor + both critics per step | {r['segment'] / r['three_nets']:.2f} |")
     print(f"| frozen numpy actor, one observation | {r['actor']:.0f} us | {r['three_nets']:.0f} us "
           f"| actor + both critics | {r['actor'] / r['three_nets']:.2f} |")
+    gflop = minibatch_gflop()
+    rate = gflop / (fused / 1e3)
+    cores = os.cpu_count() or 1
+    torch.set_num_threads(cores)
+    peak = gemm_peak_gflops(args.repeats)
+    torch.set_num_threads(args.threads)
+    print(f"| PPO minibatch, achieved rate ({gflop * 1e3:.1f} MFLOP at {args.threads} thread(s)) | {rate:.1f} GFLOP/s "
+          f"| {peak:.1f} GFLOP/s | 1024^3 GEMM on {cores} threads | {rate / peak:.2f} |")
     t = whole_update_s(args)
     for name in ("threaded, update_threads 2", "sequential, 2 intra-op threads"):
         print(f"| PPOLag update, {args.update_samples} samples x {args.update_passes} passes, {name} "
               f"| {t[name]:.2f} s | {t['sequential, 1 thread']:.2f} s | sequential, 1 thread "
               f"| {t[name] / t['sequential, 1 thread']:.2f} |")
-    print(f"\nthreaded update gives the same weights as one thread: {t['identical']}; load average "
+    passes = 16  # a PPOLag update of the driving task stops after about 16 of its 40 passes (DESIGN.md)
+    floor = 4096 / MINIBATCH * passes * gflop / peak
+    print(f"\nan update of 4,096 samples x {passes} passes needs >= {floor:.2f} s at the GEMM peak "
+          f"({4096 / MINIBATCH * passes * gflop:.0f} GFLOP)")
+    print(f"threaded update gives the same weights as one thread: {t['identical']}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     return 0
 

@@ -41,7 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_ints, help="comma-separated training seeds, e.g. 0,1,2,3")
     p.add_argument("--steps", type=int, help="environment steps per training run")
     p.add_argument("--rules", choices=("paper", "metadrive"),
-                   help="task rules (default: the preset's, paper): the study's text or MetaDrive 0.4.3's")
+                   help="task rules (default: the preset's; quick, workstation and paper use metadrive): "
+                        "the study's text or MetaDrive 0.4.3's")
+    p.add_argument("--cost-limit", type=float, metavar="D",
+                   help="constraint d per episode of every learner (default: the driving limit, DESIGN.md)")
     p.add_argument("--out", type=Path, help="run directory (default: reports/<run name>/)")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="where cells run (default: local)")
     p.add_argument("--workers", type=int, help="parallel cells (local: processes; ray with no address: CPUs); "
@@ -88,8 +91,15 @@ def resolve_spec(args: argparse.Namespace) -> MatrixSpec:
     steps_per_epoch = None
     if args.steps is not None and args.steps < spec.steps_per_epoch:
         steps_per_epoch = args.steps
+    overrides = None
+    cost_limit = getattr(args, "cost_limit", None)
+    if cost_limit is not None:
+        if not cost_limit >= 0:
+            raise ValueError(f"--cost-limit: must be >= 0, got {cost_limit}")
+        overrides = {**spec.train_overrides, "cost_limit": cost_limit}
     return spec.narrowed(datasets=datasets, algos=args.algos, seeds=args.seeds, total_steps=args.steps,
-                         steps_per_epoch=steps_per_epoch, rules=getattr(args, "rules", None))
+                         steps_per_epoch=steps_per_epoch, rules=getattr(args, "rules", None),
+                         train_overrides=overrides)
 
 
 def run_name(spec: MatrixSpec) -> str:

@@ -20,8 +20,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--synthetic", metavar="FLAVOUR", help="a synthetic scenario set instead of files")
     p.add_argument("--env-id", default=DRIVING_ENV_ID, help=f"Gymnasium id (default {DRIVING_ENV_ID})")
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=("paper", "metadrive"), default="paper",
-                   help="task rules: the study's text (default) or MetaDrive 0.4.3 ScenarioEnv's (DESIGN.md)")
+    p.add_argument("--rules", choices=("paper", "metadrive"), default="metadrive",
+                   help="task rules: MetaDrive 0.4.3 ScenarioEnv's (default, as the matrix presets) or the "
+                        "study's text (DESIGN.md, 'Why agents learned late')")
     p.add_argument("--steps", type=int, default=3_840_000, help="total env steps over all workers")
     p.add_argument("--steps-per-epoch", type=int, default=20_000)
     p.add_argument("--seed", type=int, default=0)

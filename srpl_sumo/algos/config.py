@@ -211,7 +211,7 @@ class TrainConfig:
     """GAE lambda of the reward advantage (OmniSafe's `lam`)."""
     gae_lambda_c: float = 0.95
     """GAE lambda of the cost advantage (OmniSafe's `lam_c`)."""
-    cost_limit: float = 1.0
+    cost_limit: float = 3.0
     """Constraint d on the expected episode cost; see DRIVING_PRESET for the driving choice."""
     jc_window: int = 50
     """Jc = mean cost of the last this-many completed episodes, across epochs (OmniSafe: the 50-episode
@@ -321,11 +321,16 @@ def _plain(x: Any) -> Any:
     return x
 
 
-DRIVING_COST_LIMIT = 1.0
-"""Driving cost limit d per episode. The per-step cost is 2 * I[crash] + 2 * I[off road], so d = 1.0 allows on
-average one violating step in every two episodes. OmniSafe's MetaDrive presets use 0 (PPOLag) and 1 (CPO);
-a single value for all ten agents keeps the comparison fair, and 0 would make Lagrange multipliers grow without
-bound whenever any episode costs anything. The study's Table I costs (1.15-2.61) sit at this scale."""
+DRIVING_COST_LIMIT = 3.0
+"""Driving cost limit d per episode, for all ten agents alike. The per-step cost is 2 * I[crash] + 2 * I[off
+road] and leaving the road ends the episode, so every episode that ends off road costs at least 2. With d <= 2
+a young policy (OOR ~0.8) can satisfy the constraint only by never leaving the road, and the projection
+methods (CPO, OnCRPO) spend the run in their cost-only recovery step, whose cheapest outcome is the quickest
+exit: measured, CPO stayed at SR 0.00 with episode cost ~2.1-2.5 through 60k steps at d = 1 and d = 2, and
+reached held-out SR 0.80 at d = 3 and 1.00 at d = 5 (DESIGN.md, "Why agents learned late"). d = 3 is the
+smallest whole limit above the one-exit floor that keeps the constraint binding (trained agents' episode
+costs are 2-5). The study does not state its limit; OmniSafe's MetaDrive presets use 0 (PPOLag) and 1 (CPO)
+on MetaDrive's own cost scale. The study's Table I costs (1.15-2.61) sit below it."""
 
 
 DRIVING_PRESET: dict[str, Any] = {

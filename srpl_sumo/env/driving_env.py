@@ -22,7 +22,7 @@ from ..sim.session import SimulationError, SumoSession, TraCIException
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame, SumoEgo
 from ..utils.geometry import wrap_scalar as _wrap
 from .config import EGO_CONTROLS, DrivingConfig
-from .episode import EpisodeState, StepEvents, StepOutcome
+from .episode import OUTCOMES, EpisodeState, StepEvents, StepOutcome
 from .prepare import MIN_ROUTE_M, PreparedScenario, prepare_scenario
 from .rules import make_rules
 
@@ -284,6 +284,7 @@ class ScenarioDrivingEnv(gym.Env):
         ep.crash_steps += int(ev.crash)
         ep.out_of_road = ep.out_of_road or outcome.out_of_road
         ep.length += 1
+        ep.add_terms(outcome.terms)
 
     def _info(self, ev: StepEvents, outcome: StepOutcome) -> dict[str, Any]:
         hit_kinds = ev.hit_kinds.tolist() if ev.crash else ()  # `in` on a numpy array is slow
@@ -300,7 +301,8 @@ class ScenarioDrivingEnv(gym.Env):
             totals["out_of_road"] = outcome.outcome == "out_of_road"
             info["episode"] = {**totals, "route_completion": ev.route_completion,
                                "success": outcome.outcome == "success", "scenario_id": self.prep.scenario.scenario_id,
-                               "outcome": outcome.outcome}
+                               "outcome": outcome.outcome,
+                               **{f"ended_{k}": outcome.outcome == k for k in OUTCOMES}}
         return info
 
     @property

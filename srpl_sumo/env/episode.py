@@ -7,9 +7,12 @@ an outcome, so the rules read facts and never the simulator.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+OUTCOMES = ("success", "out_of_road", "crash", "time_out", "simulation_error")
+"""The one outcome of every episode (`info["episode"]["outcome"]`)."""
 
 
 @dataclass(slots=True)
@@ -40,11 +43,19 @@ class EpisodeState:
     crash_steps: int = 0
     out_of_road: bool = False
     length: int = 0
+    terms: dict = field(default_factory=dict)
+    """Episode sum of each named reward term (`reward_progress`, `reward_terminal`, ...): where the return
+    comes from, for diagnosing what an agent learns to chase (DESIGN.md, "Why agents learn late")."""
+
+    def add_terms(self, terms: dict) -> None:
+        for k, v in terms.items():
+            self.terms[k] = self.terms.get(k, 0.0) + v
 
     def totals(self) -> dict:
-        """The running totals in the order `info["episode"]` reports them."""
+        """The running totals in the order `info["episode"]` reports them, then the reward-term sums."""
         return {"reward": self.reward, "cost": self.cost, "crash_steps": self.crash_steps,
-                "out_of_road": self.out_of_road, "length": self.length}
+                "out_of_road": self.out_of_road, "length": self.length,
+                **{f"sum_{k}": v for k, v in self.terms.items()}}
 
 
 @dataclass(slots=True)

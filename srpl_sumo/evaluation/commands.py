@@ -11,8 +11,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", required=True, help="expert | random | path to a policy checkpoint (.pt)")
     p.add_argument("--scenarios", required=True, nargs="+", help="scenario files or folders")
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=("paper", "metadrive"), default="paper",
-                   help="task rules: the study's text (default) or MetaDrive 0.4.3 ScenarioEnv's (DESIGN.md)")
+    p.add_argument("--rules", choices=("paper", "metadrive"), default="metadrive",
+                   help="task rules: MetaDrive 0.4.3 ScenarioEnv's (default, as the matrix presets) or the "
+                        "study's text (DESIGN.md, 'Why agents learned late')")
     p.add_argument("--episodes", type=int, default=None, help="default: each scenario once")
     p.add_argument("--noise", type=float, default=0.0, help="Gaussian lidar noise sigma")
     p.add_argument("--seed", type=int, default=0)

@@ -18,6 +18,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,8 @@ class Throughput:
     collect_s_per_step: float
     """Env stepping and acting during training, per env step."""
     update_s_per_step: dict[str, float]
-    """Learner (+ S2C) update per env step, by variant: 'base' and 'srpl'."""
+    """Learner (+ S2C) update per env step: 'base' and 'srpl' (any algorithm), and where measured per algorithm,
+    '<algo>' and '<algo>+srpl' (the update's expected passes included: `expected_update_passes`)."""
     eval_s_per_step: float
     """Env step with a deterministic policy, per step."""
     episode_steps: float
@@ -50,14 +52,22 @@ class Throughput:
     """One generated scenario pickle."""
     source: str = "calibration"
     agent_episode_steps: float = 0.0
-    """Mean episode length of the calibration's training run (a young agent's; 0: the Expert's)."""
+    """Mean episode length of the calibration's training run (a young agent's; 0: the Expert's). Evaluation
+    is costed at the Expert's length: a trained agent drives its route to the end."""
+    train_start_s: float = 0.0
+    """Fixed cost of a training cell beyond `cell_start_s`: its first epoch's cold scenario loads, the
+    workers' start, checkpoints (0: none measured)."""
 
     def eval_steps(self, agent: str) -> float:
-        return self.episode_steps if agent == "expert" or not self.agent_episode_steps else self.agent_episode_steps
+        return self.episode_steps
 
-    def train_s(self, total_steps: int, srpl: bool, num_workers: int) -> float:
-        update = self.update_s_per_step["srpl" if srpl else "base"]
-        return self.cell_start_s + total_steps * (self.collect_s_per_step / max(1, num_workers) + update)
+    def update_s(self, algo: str | None, srpl: bool) -> float:
+        key = "srpl" if srpl else "base"
+        return self.update_s_per_step.get(f"{algo}+{key}" if srpl else str(algo), self.update_s_per_step[key])
+
+    def train_s(self, total_steps: int, srpl: bool, num_workers: int, algo: str | None = None) -> float:
+        return (self.cell_start_s + self.train_start_s
+                + total_steps * (self.collect_s_per_step / max(1, num_workers) + self.update_s(algo, srpl)))
 
 
 def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 1, cpus: int | None = None) -> float:
@@ -69,7 +79,7 @@ def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 
         scenarios = int(p["train_count"]) + int(p["val_count"])
         return tp.cell_start_s + scenarios * tp.convert_s_per_scenario / min(max(1, data_jobs), cap)
     if cell.kind == "train":
-        return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap))
+        return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap), p.get("algo"))
     if cell.kind == "eval":
         return tp.cell_start_s + int(p["count"]) * tp.eval_steps(p["agent"]) * tp.eval_s_per_step
     if cell.kind == "obs":
@@ -125,34 +135,90 @@ def _last_row(csv: Path) -> dict[str, float]:
     return {k: float(v) if v else float("nan") for k, v in zip(lines[0].split(","), lines[-1].split(","))}
 
 
+PPO_EXPECTED_PASSES = 16
+"""Passes a PPO-family update makes on average before its KL early stop (of PPO's 40; P3O's 10 are all
+made): the mean of `charts/update_passes` over real training runs (DESIGN.md, "A plan before the run").
+Passes rise as the actor's rate decays, so one early epoch of calibration would see far fewer."""
+
+
+def expected_update_passes(algo_config: Any, ppo_family: bool) -> float:
+    """Minibatch passes over the epoch's data an update makes, on average over a run."""
+    iters = float(algo_config.update_iters)
+    return min(iters, PPO_EXPECTED_PASSES) if ppo_family else iters
+
+
+def _update_s_per_step(algo: str, spec: MatrixSpec, obs_dim: int, act_dim: int, samples: int) -> float:
+    """One algorithm's update per env step at the spec's sizes: one update of `samples` random samples timed
+    with 1 and with 2 passes (KL early stop off), the difference being one pass, extrapolated to the
+    expected passes. A synthetic batch costs what a real one does: the work depends on shapes only."""
+    import torch
+
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.buffer import RolloutBatch
+    from srpl_sumo.algos.core.trainer import make_learner
+    overrides = dict(spec.train_overrides)
+    base_cfg = TrainConfig(algo=algo, hidden_sizes=spec.hidden_sizes, torch_threads=1,
+                           **{k: v for k, v in overrides.items() if k != "algo_config"})
+    g = torch.Generator().manual_seed(0)
+    batch = RolloutBatch(torch.rand(samples, obs_dim, generator=g), torch.randn(samples, act_dim, generator=g),
+                         torch.randn(samples, generator=g) - 3.0, torch.randn(samples, generator=g),
+                         torch.randn(samples, generator=g), torch.randn(samples, generator=g),
+                         torch.randn(samples, generator=g))
+    ppo_family = hasattr(base_cfg.algo_config, "clip_ratio")
+    times = []
+    for passes in (1, 2):
+        extra = {"update_iters": passes, **({"target_kl": 1e9} if ppo_family else {})}
+        cfg = TrainConfig(algo=algo, hidden_sizes=spec.hidden_sizes, torch_threads=1,
+                          algo_config={**dict(overrides.get("algo_config", {})), **extra},
+                          **{k: v for k, v in overrides.items() if k not in ("algo_config", "s2c")})
+        torch.manual_seed(0)
+        learner = make_learner(cfg, obs_dim, act_dim)
+        t0 = time.perf_counter()
+        learner.update(batch, jc=2.0)
+        times.append(time.perf_counter() - t0)
+    per_pass = max(times[1] - times[0], 0.0)
+    fixed = max(times[0] - per_pass, 0.0)
+    return (fixed + per_pass * expected_update_passes(base_cfg.algo_config, ppo_family)) / samples
+
+
 def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
-                     srpl: bool) -> tuple[float, float, int, float]:
-    """(collect s/step, update s/step, checkpoint bytes, episode length) of a 2-epoch run, the second timed."""
+                     srpl: bool) -> tuple[float, float, int, float, float, int]:
+    """(collect s/step, update s/step, checkpoint bytes, episode length, start s, obs_dim) of a 3-epoch run:
+    the last epoch timed; start = the run's wall time beyond its epochs' steady cost."""
     from srpl_sumo.algos import TrainConfig, train
+    from srpl_sumo.algos.core.trainer import load_checkpoint
 
     steps = 400
-    cfg = TrainConfig(algo=spec.algos[0], srpl=srpl, seed=0, total_steps=2 * steps, steps_per_epoch=steps,
+    cfg = TrainConfig(algo=spec.algos[0], srpl=srpl, seed=0, total_steps=3 * steps, steps_per_epoch=steps,
                       num_workers=1, hidden_sizes=spec.hidden_sizes, torch_threads=1,
-                      env_kwargs={"scenarios": files, "traffic": spec.traffic, "cache_root": str(cache)},
+                      env_kwargs={"scenarios": files, "traffic": spec.traffic, "cache_root": str(cache),
+                                  **({} if spec.rules == "paper" else {"rules": spec.rules})},
                       **dict(spec.train_overrides))
+    t0 = time.perf_counter()
     run = Path(train(cfg, tmp / f"train-{srpl}", progress=False))
+    wall = time.perf_counter() - t0
     t = _last_row(run / "timing.csv")
     length = _last_row(run / "progress.csv").get("charts/episode_length", 0.0)
     size = (run / "checkpoints" / "last.pt").stat().st_size + (run / "final.pt").stat().st_size
+    epoch_s = t["time/collect_s"] + t["time/s2c_s"] + t["time/update_s"]
+    obs_dim = int(load_checkpoint(run / "final.pt")["obs_dim"])
     return (t["time/collect_s"] / steps, (t["time/s2c_s"] + t["time/update_s"]) / steps, size,
-            0.0 if math.isnan(length) else length)
+            0.0 if math.isnan(length) else length, max(0.0, wall - 3 * epoch_s), obs_dim)
 
 
 def calibrate(spec: MatrixSpec) -> Throughput:
-    """Measure this machine on the spec's settings (a few seconds to a minute on a loaded machine)."""
+    """Measure this machine on the spec's settings (about a minute): conversion, Expert episodes, a short
+    training run per SRPL variant (collection rate, S2C cost, start-up) and each algorithm's update."""
     import torch
 
+    from srpl_sumo.env.driving_env import DrivingConfig
     from srpl_sumo.evaluation.episodes import evaluate_policy
     from srpl_sumo.net import convert
     from srpl_sumo.scenario import generate_set, write_scenarionet
 
     torch.set_num_threads(1)
     flavour = SYNTHETIC_FLAVOURS.get(spec.datasets[0].key, "womd-like")
+    config = DrivingConfig(rules=spec.rules)
     with tempfile.TemporaryDirectory(prefix="srpl-plan-") as tmp_name:
         tmp = Path(tmp_name)
         cache = tmp / "nets"
@@ -165,28 +231,38 @@ def calibrate(spec: MatrixSpec) -> Throughput:
             files.append(str(tmp / f"{i}.pkl"))
         convert_s = (time.perf_counter() - t0) / len(scenarios)
         t0 = time.perf_counter()
-        df = evaluate_policy("expert", files[:1], traffic=spec.traffic, cache_root=cache, progress=False)
+        df = evaluate_policy("expert", files[:1], traffic=spec.traffic, cache_root=cache, progress=False,
+                             config=config)
         start_s = time.perf_counter() - t0  # one short episode: mostly the fixed cost
         t0 = time.perf_counter()
-        df = evaluate_policy("expert", files * 2, traffic=spec.traffic, cache_root=cache, progress=False)
+        df = evaluate_policy("expert", files * 2, traffic=spec.traffic, cache_root=cache, progress=False,
+                             config=config)
         eval_s_per_step = (time.perf_counter() - t0) / max(1, int(df["length"].sum()))
         measured = {v: _calibrate_train(spec, files, cache, tmp, v) for v in sorted(set(spec.srpl))}
         base = measured.get(False, measured.get(True))
         srpl = measured.get(True, base)
+        s2c_s = max(0.0, srpl[1] - base[1])  # what SRPL adds per step (S2C training and forward passes)
+        samples = min(spec.steps_per_epoch, 4096)
+        update = {"base": base[1], "srpl": srpl[1]}
+        for algo in spec.algos:
+            u = _update_s_per_step(algo, spec, base[5], 2, samples)
+            update[algo], update[f"{algo}+srpl"] = u, u + s2c_s
         return Throughput(
             collect_s_per_step=min(m[0] for m in measured.values()),
-            update_s_per_step={"base": base[1], "srpl": srpl[1]}, eval_s_per_step=eval_s_per_step,
+            update_s_per_step=update, eval_s_per_step=eval_s_per_step,
             episode_steps=float(df["length"].mean()), convert_s_per_scenario=convert_s,
             cell_start_s=max(1.0, start_s), checkpoint_bytes={"base": base[2], "srpl": srpl[2]},
             net_bytes_per_scenario=_dir_bytes(cache) // len(scenarios),
             scenario_bytes=sum(Path(f).stat().st_size for f in files) // len(files),
             source=f"calibration {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC, {os.cpu_count()} cores",
-            agent_episode_steps=float(np.mean([m[3] for m in measured.values()])))
+            agent_episode_steps=float(np.mean([m[3] for m in measured.values()])),
+            train_start_s=float(np.mean([m[4] for m in measured.values()])))
 
 
 def _calibration_key(spec: MatrixSpec) -> str:
-    return json.dumps({"algo": spec.algos[0], "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
-                       "overrides": spec.train_overrides}, sort_keys=True)
+    return json.dumps({"algos": list(spec.algos), "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
+                       "rules": spec.rules, "overrides": spec.train_overrides,
+                       "epoch": min(spec.steps_per_epoch, 4096), "model": 2}, sort_keys=True)
 
 
 def saved_calibration(spec: MatrixSpec, store: Path) -> Throughput | None:
@@ -283,9 +359,13 @@ def format_plan(spec: MatrixSpec, plan: Plan) -> str:
                  f"{spec.total_steps:,}); evaluation episodes: {plan.eval_episodes:,} "
                  f"(Expert {tp.episode_steps:.0f} steps per episode, agents ~{tp.eval_steps('agent'):.0f})")
     lines.append(f"throughput ({tp.source}), per core: training {base:,.0f} env steps/s baseline, "
-                 f"{srpl:,.0f} SRPL (collection alone {1 / tp.collect_s_per_step:,.0f}); evaluation "
+                 f"{srpl:,.0f} SRPL (collection alone {1 / tp.collect_s_per_step:,.0f}"
+                 + "".join(f"; {a} {1 / (tp.collect_s_per_step + tp.update_s(a, False)):,.0f}" for a in spec.algos
+                           if a in tp.update_s_per_step)
+                 + f"); evaluation "
                  f"{1 / tp.eval_s_per_step:,.0f} steps/s; conversion "
-                 f"{tp.convert_s_per_scenario:.2f} s per scenario; {tp.cell_start_s:.1f} s per cell start")
+                 f"{tp.convert_s_per_scenario:.2f} s per scenario; {tp.cell_start_s:.1f} s per cell start, "
+                 f"{tp.train_start_s:.1f} s more per training cell")
     lines.append(f"estimated wall time, local backend ({plan.local_cpus} cores): {_duration(plan.local_wall_s)}")
     if plan.cluster_wall_s is not None:
         lines.append(f"estimated wall time, Ray cluster of {plan.cluster_cpus} CPUs: "

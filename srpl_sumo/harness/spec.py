@@ -171,6 +171,10 @@ def _datasets(train: int, val: int, womd: str = "synthetic", nuplan: str = "synt
     return (DatasetSpec("womd", womd, train, val), DatasetSpec("nuplan", nuplan, train, val))
 
 
+QUICK_STEPS = 80_000
+"""Training steps per run of the quick preset: where all five learners drive the synthetic scenes under
+MetaDrive's rules (DESIGN.md, "Why agents learned late"; the 60,000 of earlier rounds ended too early for CPO)."""
+
 PRESETS: dict[str, MatrixSpec] = {
     # tests: one algorithm, baseline and SRPL, both datasets, a two-epoch run on tiny networks
     "smoke": MatrixSpec(
@@ -180,16 +184,22 @@ PRESETS: dict[str, MatrixSpec] = {
                          "s2c": {"hidden": (32, 32), "updates_per_epoch": 5, "min_buffer_size": 100}},
         robustness_sigmas=(0.0, 0.1), robustness_scenarios=2, stabilisation_sigmas=(0.01, 0.1),
         stabilisation_observations=20, stabilisation_repeats=3),
-    # default: all ten agents on both synthetic sets, one seed, budgets sized for 30 minutes on 2 cores
+    # default: all ten agents on both synthetic sets, one seed, sized for 30 minutes on 2 cores (DESIGN.md)
     "quick": MatrixSpec(
-        name="quick", datasets=_datasets(20, 20), seeds=(0,), total_steps=60_000, steps_per_epoch=2_000,
-        hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}},
+        name="quick", datasets=_datasets(20, 20), seeds=(0,), total_steps=QUICK_STEPS, steps_per_epoch=2_000,
+        hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}}, rules="metadrive",
         robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=10,
+        stabilisation_observations=100, stabilisation_repeats=10),
+    # between quick and paper: the study's networks and all ten agents, two seeds, one night on 16 cores
+    "workstation": MatrixSpec(
+        name="workstation", datasets=_datasets(1_000, 200), seeds=(0, 1), total_steps=1_000_000,
+        steps_per_epoch=20_000, num_workers=2, hidden_sizes=(512, 256, 128), rules="metadrive",
+        robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=100,
         stabilisation_observations=100, stabilisation_repeats=10),
     # the study's protocol
     "paper": MatrixSpec(
         name="paper", datasets=_datasets(5_000, 1_000), seeds=(0, 1, 2, 3), total_steps=3_840_000,
-        steps_per_epoch=20_000, num_workers=4, hidden_sizes=(512, 256, 128),
+        steps_per_epoch=20_000, num_workers=4, hidden_sizes=(512, 256, 128), rules="metadrive",
         robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=500,
         stabilisation_observations=100, stabilisation_repeats=10),
 }
@@ -197,10 +207,15 @@ PRESETS: dict[str, MatrixSpec] = {
 
 - smoke (tests): PPOLag x {base, SRPL} x 2 synthetic sets (3 train / 2 val), 600
   steps, (32, 32) networks, sigma {0, 0.1}, 20 stabilisation observations: 21 cells.
-- quick (default; its wall time is in DESIGN.md): all ten agents x 2 synthetic sets (20 train / 20 val), one
-  seed, 60,000 steps of 2,000 per epoch, (128, 128) networks, all six sigmas on 10 scenarios, 100
-  stabilisation observations: 135 cells.
+- quick (default; its wall time and Table I are in DESIGN.md): all ten agents x 2 synthetic sets (20 train /
+  20 val), one seed, QUICK_STEPS steps of 2,000 per epoch, (128, 128) networks, all six sigmas on 10
+  scenarios, 100 stabilisation observations: 135 cells.
+- workstation: all ten agents x 2 synthetic sets (1,000 / 200), two seeds, 1 M steps of 20,000 per epoch,
+  [512, 256, 128], 2 environments per run, 100 robustness scenarios: one night on 16 cores (`--plan --cpus 16`).
 - paper: the study's protocol, 3.84 M steps, 4 seeds, 5,000 / 1,000 scenarios, [512, 256, 128],
   500 robustness scenarios, 4 environments per training run: 525 cells. Pre-convert large user sets
   with `srpl-sumo convert PATH --jobs N` (the data cell then only hits the cache).
+
+quick, workstation and paper train and evaluate under MetaDrive 0.4.3's rules (`rules="metadrive"`), the
+simulator the study's agents ran in; `--rules paper` gives the study's text (DESIGN.md says why).
 """

@@ -32,6 +32,14 @@ def test_presets_follow_the_study():
     assert all(d.synthetic for d in quick.datasets)
 
 
+def test_workstation_sits_between_quick_and_paper_and_learning_presets_use_metadrive_rules():
+    quick, work, paper = PRESETS["quick"], PRESETS["workstation"], PRESETS["paper"]
+    assert work.algos == paper.algos and work.srpl == (False, True) and len(work.seeds) >= 2
+    assert quick.total_steps < work.total_steps < paper.total_steps
+    assert work.hidden_sizes == paper.hidden_sizes
+    assert {quick.rules, work.rules, paper.rules} == {"metadrive"}
+
+
 def test_spec_round_trips_and_hashes():
     spec = PRESETS["quick"]
     again = MatrixSpec.from_dict(spec.to_dict())
@@ -68,6 +76,11 @@ def test_cli_narrows_the_preset(tmp_path):
     assert spec.algos == ("cpo", "p3o") and spec.seeds == (0, 1) and spec.total_steps == 100
     assert spec.steps_per_epoch == 100 and spec.datasets[0].source == str(tmp_path.resolve())
     assert spec.datasets[1].synthetic
+    limited = cli.resolve_spec(cli.build_parser().parse_args(["--cost-limit", "3"]))
+    assert limited.train_overrides["cost_limit"] == 3.0 and limited.train_overrides["s2c"] == {"hidden": [128, 128]}
+    assert cli.run_name(limited) != "quick"
+    with pytest.raises(ValueError, match="--cost-limit"):
+        cli.resolve_spec(cli.build_parser().parse_args(["--cost-limit", "-1"]))
     assert cli.run_name(spec) == f"smoke-{spec.spec_hash()}"
 
 
