@@ -156,14 +156,17 @@ class RayBackend:
         self._remote = ray.remote(num_cpus=1, max_retries=self.max_retries, retry_exceptions=False)(entry)
 
     def submit(self, fn: Callable[..., dict[str, Any]], *args: Any, cpus: int = 1) -> Any:
-        """`args` are run_cell's (cell_fn, cell, run_dir, context)."""
+        """`args` are run_cell's (cell_fn, cell, run_dir, context). A data cell with data_jobs > 1 takes one
+        CPU and converts in that many Ray tasks of its own, on any node (`data_cell._RayPool`)."""
         self.start()
+        cell_fn, cell, run_dir, context = args
+        if getattr(cell, "kind", None) == "data" and int(context.get("data_jobs", 1)) > 1:
+            context, cpus = {**context, "cluster_conversion": True}, 1
         task = self._remote.options(num_cpus=max(1, min(int(cpus), self.capacity, self._node_cpus)))
         if self.shared_dir:
-            return task.remote(fn, *args)
+            return task.remote(fn, cell_fn, cell, run_dir, context)
         from srpl_sumo.harness.transfer import start_server
 
-        cell_fn, cell, run_dir, context = args
         if run_dir not in self._servers:
             self._servers[run_dir] = start_server(run_dir)
         context = {**context, "relative_paths": True, "scratch_root": self.scratch_root}

@@ -4,7 +4,11 @@ Scenarios are streamed: a synthetic scenario is generated, written and converted
 user file is read when it is converted, and a TFRecord shard (hundreds of WOMD scenarios) is indexed
 from its record headers and read one record at a time, the records used written out as ScenarioNet
 files under the cell (so they travel with the cell's outputs to nodes that do not see the source).
-Conversion runs in `context['data_jobs']` processes. Per-scenario statistics are gathered on the way.
+Conversion runs in `context['data_jobs']` processes, or, on a Ray cluster (`context['cluster_conversion']`,
+set by the Ray backend when data_jobs > 1), in as many Ray tasks at a time, anywhere in the cluster: each task
+converts into its own node's cache (so that node's later cells find their nets) and sends back the
+statistics and, for a scenario written under the cell, its bytes. Per-scenario statistics are gathered
+on the way.
 
 Splits: a synthetic set is generated to size and split by a seeded permutation (as it always was). A
 user set is split by content: each scenario's bytes hashed with the split seed give it a place in
@@ -18,8 +22,10 @@ still short, training's last ones.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import hashlib
 import multiprocessing
+import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,15 +93,92 @@ def prepare(item: Item, cache: str) -> dict[str, Any]:
         return {"ok": False, "path": item.label, "error": _one_line(exc)}
 
 
+def node_cache(scratch_root: str | None) -> str:
+    """This Ray node's conversion cache when no storage is shared (`transfer.node_scratch`'s parent)."""
+    import ray
+
+    root = scratch_root or Path(tempfile.gettempdir()) / "srpl-sumo-nodes"
+    return str(Path(root) / ray.get_runtime_context().get_node_id()[:12] / "sumo_nets")
+
+
+def prepare_on_node(item: Item, cache: str | None, scratch_root: str | None,
+                    payload: bytes | None = None) -> dict[str, Any]:
+    """`prepare` in a Ray task on any node. `cache` None: this node's own cache. The item's target lies on
+    the data cell's node, so the scenario is written to a temporary file here and its bytes returned
+    (`bytes`); `payload` is a scenario the data cell read itself (a TFRecord record: the shard is there)."""
+    with tempfile.TemporaryDirectory(prefix="srpl-prepare-") as tmp:
+        local = item
+        if payload is not None:
+            src = Path(tmp) / "record.pkl"
+            src.write_bytes(payload)
+            local = Item(str(src), target=str(Path(tmp) / "scenario.pkl"))
+        elif item.target:
+            local = dataclasses.replace(item, target=str(Path(tmp) / "scenario.pkl"))
+        r = prepare(local, cache or node_cache(scratch_root))
+        if local.target and r["ok"]:
+            r["bytes"] = Path(local.target).read_bytes()
+        r["path"] = item.target or item.source if r["ok"] else item.label
+    return r
+
+
+class _RayPool:
+    """`map(prepare, items, caches)` as Ray tasks of one CPU each, results in item order: conversion spread
+    over the cluster. Scenarios written under the cell come back as bytes and are written here."""
+
+    def __init__(self, cache: str | None, scratch_root: str | None) -> None:
+        import ray
+
+        self.cache, self.scratch_root = cache, scratch_root
+        # SPREAD: the conversions (and so the warm caches) go to every node, not packed onto the first
+        self.remote = ray.remote(num_cpus=1, max_retries=3, scheduling_strategy="SPREAD")(prepare_on_node)
+
+    def map(self, fn: Any, items: list[Item], caches: list[str]) -> list[dict[str, Any]]:
+        import ray
+
+        from srpl_sumo.utils.io import atomic_write_bytes
+
+        refs = []
+        for it in items:
+            payload = None
+            if it.record is not None:  # the shard is on this node: read the record here, convert anywhere
+                from srpl_sumo.scenario import write_scenarionet
+                from srpl_sumo.scenario.tfrecord import read_tfrecord_scenario
+
+                try:
+                    with tempfile.TemporaryDirectory(prefix="srpl-record-") as tmp:
+                        write_scenarionet(read_tfrecord_scenario(it.source, it.offset, it.record), Path(tmp) / "r.pkl")
+                        payload = (Path(tmp) / "r.pkl").read_bytes()
+                except Exception:  # noqa: BLE001  (the local prepare reports the reader's error)
+                    refs.append(None)
+                    continue
+            refs.append(self.remote.remote(it, self.cache, self.scratch_root, payload))
+        out = []
+        for it, ref in zip(items, refs):
+            r = prepare(it, caches[0]) if ref is None else ray.get(ref)
+            data = r.pop("bytes", None)
+            if data is not None and it.target and not Path(it.target).is_file():
+                Path(it.target).parent.mkdir(parents=True, exist_ok=True)
+                atomic_write_bytes(Path(it.target), data)
+            out.append(r)
+        return out
+
+    def shutdown(self) -> None:
+        return None
+
+
 class _Preparer:
     """Runs `prepare` over items in order, `jobs` at a time, until enough are usable."""
 
-    def __init__(self, cache: str, jobs: int, progress: bool, desc: str, total: int) -> None:
+    def __init__(self, cache: str, jobs: int, progress: bool, desc: str, total: int,
+                 cluster: Mapping[str, Any] | None = None) -> None:
         from tqdm import tqdm
 
         self.cache, self.jobs = cache, max(1, int(jobs))
-        self.pool = (cf.ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"))
-                     if self.jobs > 1 else None)
+        if cluster is not None and self.jobs > 1:
+            self.pool: Any = _RayPool(cluster.get("shared_cache"), cluster.get("scratch_root"))
+        else:
+            self.pool = (cf.ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"))
+                         if self.jobs > 1 else None)
         self.bar = tqdm(total=total, desc=desc, unit="scenario", leave=False, mininterval=2.0, disable=not progress)
         self.failed: list[dict[str, str]] = []
         self.stats: dict[str, dict[str, Any]] = {}
@@ -220,8 +303,12 @@ def data_cell(p: DataParams, run_dir: Path, out: Path, context: Mapping[str, Any
     from srpl_sumo.scenario.stats import stats_table_from_frames
     from srpl_sumo.utils.provenance import scenario_set_hash
 
+    cluster = None
+    if context.get("cluster_conversion"):  # no shared storage: each task uses its node's cache
+        cluster = {"scratch_root": context.get("scratch_root"),
+                   "shared_cache": None if context.get("relative_paths") else cache_root(context)}
     prep = _Preparer(cache_root(context), int(context.get("data_jobs", 1)), bool(context.get("cell_progress")),
-                     f"convert {p.dataset}", p.train_count + p.val_count)
+                     f"convert {p.dataset}", p.train_count + p.val_count, cluster)
     try:
         val, train = (_split_synthetic if p.source == "synthetic" else _split_user)(p, out, prep)
     finally:

@@ -91,3 +91,35 @@ def test_cluster_without_shared_storage_survives_node_and_driver_kills(reference
             proc.wait()
         ray.shutdown()
         cluster.shutdown()
+
+
+def test_data_cells_convert_across_the_cluster(reference, tmp_path):
+    """data_jobs > 1 on Ray: each data cell takes one CPU and converts in Ray tasks on any node; the split,
+    statistics and screening equal the local run's, and more than one node's own cache holds nets."""
+    pytest.importorskip("ray")
+    import json
+
+    import ray
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0})
+    for _ in range(3):
+        cluster.add_node(num_cpus=2)
+    cluster.wait_for_nodes()
+    out, scratch = tmp_path / "run", tmp_path / "nodes"
+    data = [c for c in matrix_cells(SPEC) if c.kind == "data"][:1]  # one cell: its own conversions must spread
+    try:
+        res = run_matrix(SPEC, out, RayBackend(cluster.address, scratch_root=str(scratch), sync_s=0.2), cells=data,
+                         report=False, cache_root=tmp_path / "driver_cache", progress=False, data_jobs=3)
+        assert res.ok, res.failed
+        for c in data:
+            mine, ref = cell_dir(out, c.cell_id), cell_dir(reference, c.cell_id)
+            assert json.loads((mine / "split.json").read_text()) == json.loads((ref / "split.json").read_text())
+            for name in ("stats.csv", "screened.csv"):
+                assert (mine / name).read_text() == (ref / name).read_text(), name
+        with_nets = [n for n in scratch.iterdir() if any((n / "sumo_nets").rglob("*.net.xml*"))]
+        assert len(with_nets) >= 2, "conversion stayed on one node"
+        assert not (tmp_path / "driver_cache").exists() or not any((tmp_path / "driver_cache").rglob("*.net.xml*"))
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
