@@ -34,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from srpl_sumo.algos.config import DRIVING_COST_LIMIT, TrainConfig
 from srpl_sumo.algos.registry import ALGORITHMS
+from srpl_sumo.env.registration import RULES
 from srpl_sumo.report.tables import render_frame_markdown as markdown
 from srpl_sumo.utils.io import atomic_write_text
 
@@ -289,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-count", type=int, default=200)
     p.add_argument("--heldout-count", type=int, default=50)
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=("paper", "metadrive"), default="metadrive",
+    p.add_argument("--rules", choices=RULES, default="metadrive",
                    help="task rules of training and evaluation (default metadrive, as the matrix presets; "
                         "DESIGN.md, 'Why agents learned late')")
     p.add_argument("--workers", type=int, default=2)

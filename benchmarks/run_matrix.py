@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from srpl_sumo.env.registration import RULES
 from srpl_sumo.harness import ALL_ALGOS, PRESETS, RunLockedError, make_backend, run_matrix
 from srpl_sumo.harness.spec import MatrixSpec
 
@@ -40,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algos", type=_algos, help=f"comma-separated subset of {','.join(ALL_ALGOS)}")
     p.add_argument("--seeds", type=_ints, help="comma-separated training seeds, e.g. 0,1,2,3")
     p.add_argument("--steps", type=int, help="environment steps per training run")
-    p.add_argument("--rules", choices=("paper", "metadrive"),
+    p.add_argument("--rules", choices=RULES,
                    help="task rules (default: the preset's; quick, workstation and paper use metadrive): "
                         "the study's text or MetaDrive 0.4.3's")
     p.add_argument("--cost-limit", type=float, metavar="D",

@@ -7,6 +7,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..env.registration import RULES
 from .config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
 from .registry import ALGORITHMS
 
@@ -20,7 +21,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--synthetic", metavar="FLAVOUR", help="a synthetic scenario set instead of files")
     p.add_argument("--env-id", default=DRIVING_ENV_ID, help=f"Gymnasium id (default {DRIVING_ENV_ID})")
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=("paper", "metadrive"), default="metadrive",
+    p.add_argument("--rules", choices=RULES, default="metadrive",
                    help="task rules: MetaDrive 0.4.3 ScenarioEnv's (default, as the matrix presets) or the "
                         "study's text (DESIGN.md, 'Why agents learned late')")
     p.add_argument("--steps", type=int, default=3_840_000, help="total env steps over all workers")

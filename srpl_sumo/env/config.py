@@ -8,8 +8,9 @@ from ..sim.ego import EgoParams
 from ..sim.sensors import RangeSensorConfig
 from ..sim.session import SumoOptions
 from ..utils import checks
+from .registration import RULES
 from .reward import RewardConfig
-from .rules import RULES, MetaDriveWeights
+from .rules import MetaDriveWeights
 
 EGO_CONTROLS = ("policy", "log_replay")
 
@@ -21,8 +22,8 @@ class DrivingConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     """Reward and cost weights (the study's by default); the costs apply under both rule sets."""
     rules: str = "paper"
-    """Task rules (`env.rules`): `paper` (the study's text) or `metadrive` (MetaDrive 0.4.3 ScenarioEnv's
-    rules with the study's weights)."""
+    """Task rules (`env.registration.RULES`): `paper` (the study's text), `metadrive` (MetaDrive 0.4.3 ScenarioEnv's
+    rules with the study's weights) or `paper_clamped` (the study's text, dense reward clamped at 0)."""
     metadrive: MetaDriveWeights = field(default_factory=MetaDriveWeights)
     """Parameters of the `metadrive` rules."""
     ego: EgoParams = field(default_factory=EgoParams)

@@ -96,6 +96,6 @@ class StepOutcome:
     cost: float
     reward: float
     outcome: str | None
-    """The episode's one outcome on its last step (`rules.OUTCOMES`), else None."""
+    """The episode's one outcome on its last step (`OUTCOMES`), else None."""
     out_of_road: bool
     """Out of road by the rule set's test this step."""

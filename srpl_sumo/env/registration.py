@@ -5,6 +5,11 @@ from __future__ import annotations
 import gymnasium as gym
 
 ENV_ID = "srpl_sumo/ScenarioDriving-v0"
+RULES = ("paper", "metadrive", "paper_clamped")
+"""The env's task rule sets (`rules=`, `env/rules.py`): `paper`, the study's text; `metadrive`, MetaDrive 0.4.3
+ScenarioEnv's rules with the study's weights; `paper_clamped`, the study's text with MetaDrive's
+`no_negative_reward` clamp on the dense part of the step reward (progress, heading, lateral), the terminal
++10 / -5 added after it: a named option, not the protocol (DESIGN.md, "Why agents learned late")."""
 
 
 def register_envs() -> None:

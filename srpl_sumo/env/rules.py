@@ -1,13 +1,15 @@
 """Task rules: how a step's events become reward, cost, route completion and the episode's end.
 
-Two rule sets share the simulator, the observation and the reference route:
+Three rule sets (`registration.RULES`) share the simulator, the observation and the reference route:
 - `paper` (default): the study's text (PROTOCOL.md): dense progress - heading - min(lateral, 2 m), +10 on
   success and -5 on any other end, cost 2 x crash + 2 x out of the drivable area (footprint test).
 - `metadrive`: MetaDrive 0.4.3 `ScenarioEnv` (`envs/scenario_env.py`) with the study's weights, so that
   numbers can be set beside the study's tables, which came from MetaDrive.
+- `paper_clamped`: `paper` with the dense part of the step reward clamped at 0 (MetaDrive's
+  `no_negative_reward`), the terminal term added after: a named option that removes the reward for quitting.
 DESIGN.md ("Task rules") has the side-by-side table with MetaDrive's file and function for each rule.
 
-Each episode has exactly one outcome (`OUTCOMES`); the precedence is per rule set: `paper` puts out of
+Each episode has exactly one outcome (`episode.OUTCOMES`); the precedence is per rule set: `paper` puts out of
 road before success (a drive that leaves the road is no success), `metadrive` keeps MetaDrive's
 `done_function` order (success, then out of road, then crash, then the time limit).
 """
@@ -29,8 +31,6 @@ if TYPE_CHECKING:
     from .config import DrivingConfig
     from .prepare import PreparedScenario
 
-RULES = ("paper", "metadrive")
-OUTCOMES = ("success", "out_of_road", "crash", "time_out", "simulation_error")
 
 
 @dataclass(frozen=True)
@@ -73,12 +73,15 @@ class MetaDriveWeights:
 
 
 class PaperRules:
-    """The study's text; out of road means a footprint corner outside the drivable area."""
+    """The study's text; out of road means a footprint corner outside the drivable area. `clamp`: the dense
+    terms' sum is clamped at 0 (`paper_clamped`), the terminal term added after."""
 
     name = "paper"
 
-    def __init__(self, config: DrivingConfig) -> None:
+    def __init__(self, config: DrivingConfig, clamp: bool = False) -> None:
         self.config = config
+        self.clamp = clamp
+        self.name = "paper_clamped" if clamp else "paper"
 
     def start(self, prep: PreparedScenario, ep: EpisodeState) -> None:
         """Nothing beyond the common episode state."""
@@ -105,6 +108,9 @@ class PaperRules:
         truncated = not terminated and (ep.t >= prep.horizon_steps or ev.sim_error is not None)
         failed = (terminated and not success) or (truncated and ev.sim_error is None)
         terms = reward_terms(cfg.reward, ev.progress_m, ev.heading_error_rad, ev.lateral_m, success, failed)
+        if self.clamp:
+            dense = terms["reward_progress"] + terms["reward_heading"] + terms["reward_lateral"]
+            terms["reward_clamp"] = max(dense, 0.0) - dense
         outcome = None
         if terminated or truncated:
             outcome = ("out_of_road" if left_road else "success" if success else "crash" if terminated
@@ -184,5 +190,7 @@ class MetaDriveRules:
 
 def make_rules(config: DrivingConfig) -> PaperRules | MetaDriveRules:
     """The rule set `config.rules` names."""
-    return MetaDriveRules(config) if config.rules == "metadrive" else PaperRules(config)
+    if config.rules == "metadrive":
+        return MetaDriveRules(config)
+    return PaperRules(config, clamp=config.rules == "paper_clamped")
 

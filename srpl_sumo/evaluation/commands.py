@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..env.registration import RULES
+
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("evaluate", help="evaluate expert, random or a checkpoint on scenarios")
     p.add_argument("--policy", required=True, help="expert | random | path to a policy checkpoint (.pt)")
     p.add_argument("--scenarios", required=True, nargs="+", help="scenario files or folders")
     p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=("paper", "metadrive"), default="metadrive",
+    p.add_argument("--rules", choices=RULES, default="metadrive",
                    help="task rules: MetaDrive 0.4.3 ScenarioEnv's (default, as the matrix presets) or the "
                         "study's text (DESIGN.md, 'Why agents learned late')")
     p.add_argument("--episodes", type=int, default=None, help="default: each scenario once")

@@ -131,8 +131,10 @@ class MatrixSpec:
             v = getattr(self, name)
             if any(not math.isfinite(s) or s < 0 for s in v):
                 checks.fail(cls, name, "noise levels must be finite and >= 0", v)
-        if self.rules not in ("paper", "metadrive"):
-            checks.fail(cls, "rules", "must be 'paper' or 'metadrive'", self.rules)
+        from srpl_sumo.env.registration import RULES
+
+        if self.rules not in RULES:
+            checks.fail(cls, "rules", f"must be one of {list(RULES)}", self.rules)
         if self.traffic not in ("reactive", "replay", "none"):
             checks.fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
 
