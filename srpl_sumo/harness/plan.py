@@ -136,15 +136,21 @@ def _last_row(csv: Path) -> dict[str, float]:
 
 
 PPO_EXPECTED_PASSES = 16
-"""Passes a PPO-family update makes on average before its KL early stop (of PPO's 40; P3O's 10 are all
-made): the mean of `charts/update_passes` over real training runs (DESIGN.md, "A plan before the run").
-Passes rise as the actor's rate decays, so one early epoch of calibration would see far fewer."""
+"""Passes a PPO-family update makes on average before its KL early stop, for epochs of up to 2,000 samples
+(of PPO's 40; P3O's 10 are all made): the mean of `charts/update_passes` over real runs. Passes rise as the
+actor's rate decays, so one early epoch of calibration would see far fewer."""
+PPO_PASSES_EPOCH_EXPONENT = 0.3
+"""Larger epochs stop sooner (more minibatch steps per pass): passes ~ PPO_EXPECTED_PASSES x (2,000 /
+epoch)^0.3, fitted to the measured means, 15-16 at 2,000 samples and 8-9 at 20,000 (DESIGN.md)."""
 
 
-def expected_update_passes(algo_config: Any, ppo_family: bool) -> float:
+def expected_update_passes(algo_config: Any, ppo_family: bool, epoch_samples: int = 2_000) -> float:
     """Minibatch passes over the epoch's data an update makes, on average over a run."""
     iters = float(algo_config.update_iters)
-    return min(iters, PPO_EXPECTED_PASSES) if ppo_family else iters
+    if not ppo_family:
+        return iters
+    scale = (2_000 / max(epoch_samples, 2_000)) ** PPO_PASSES_EPOCH_EXPONENT
+    return min(iters, PPO_EXPECTED_PASSES * scale)
 
 
 def _update_s_per_step(algo: str, spec: MatrixSpec, obs_dim: int, act_dim: int, samples: int) -> float:
@@ -178,7 +184,8 @@ def _update_s_per_step(algo: str, spec: MatrixSpec, obs_dim: int, act_dim: int, 
         times.append(time.perf_counter() - t0)
     per_pass = max(times[1] - times[0], 0.0)
     fixed = max(times[0] - per_pass, 0.0)
-    return (fixed + per_pass * expected_update_passes(base_cfg.algo_config, ppo_family)) / samples
+    passes = expected_update_passes(base_cfg.algo_config, ppo_family, spec.steps_per_epoch)
+    return (fixed + per_pass * passes) / samples
 
 
 def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
@@ -262,7 +269,7 @@ def calibrate(spec: MatrixSpec) -> Throughput:
 def _calibration_key(spec: MatrixSpec) -> str:
     return json.dumps({"algos": list(spec.algos), "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
                        "rules": spec.rules, "overrides": spec.train_overrides,
-                       "epoch": min(spec.steps_per_epoch, 4096), "model": 2}, sort_keys=True)
+                       "epoch": spec.steps_per_epoch, "model": 2}, sort_keys=True)
 
 
 def saved_calibration(spec: MatrixSpec, store: Path) -> Throughput | None:

@@ -93,3 +93,19 @@ def test_progress_counts_steps_of_running_training_and_finished_evaluations(tmp_
     bar.finish(train.cell_id, ok=True)
     assert f"env steps 600/{4 * 600:,}" in bar.bar.postfix and "cells 2/21" in bar.bar.postfix
     bar.close()
+
+
+def test_expected_update_passes_follow_the_measured_runs():
+    from srpl_sumo.algos.config import CPOConfig, P3OConfig, PPOLagConfig
+    from srpl_sumo.harness.plan import expected_update_passes
+
+    assert expected_update_passes(PPOLagConfig(), True, 2_000) == pytest.approx(16.0)
+    assert 7.5 < expected_update_passes(PPOLagConfig(), True, 20_000) < 8.5  # measured means 8.1 and 8.9
+    assert expected_update_passes(P3OConfig(), True, 2_000) == 10.0  # all of P3O's 10
+    assert expected_update_passes(CPOConfig(), False, 20_000) == 10.0  # the critics' fixed passes
+    spec = PRESETS["quick"]
+    tp = Throughput(**{**asdict(TP), "update_s_per_step": {"base": 1e-3, "srpl": 2e-3, "ppo_lag": 5e-3,
+                                                           "ppo_lag+srpl": 6e-3}})
+    assert tp.update_s("ppo_lag", True) == 6e-3 and tp.update_s("cpo", False) == 1e-3  # unmeasured: the default
+    assert tp.train_s(1000, False, 1, "ppo_lag") > tp.train_s(1000, False, 1, "cpo")
+    assert spec.steps_per_epoch == 2_000
