@@ -173,9 +173,10 @@ def _datasets(train: int, val: int, womd: str = "synthetic", nuplan: str = "synt
     return (DatasetSpec("womd", womd, train, val), DatasetSpec("nuplan", nuplan, train, val))
 
 
-QUICK_STEPS = 80_000
-"""Training steps per run of the quick preset: where all five learners drive the synthetic scenes under
-MetaDrive's rules (DESIGN.md, "Why agents learned late"; the 60,000 of earlier rounds ended too early for CPO)."""
+QUICK_STEPS = 60_000
+"""Training steps per run of the quick preset: enough for all five learners to drive the synthetic scenes
+under MetaDrive's rules and d = 3, and within the 30-minute budget on 2 cores (80,000 measured 32.7 min in
+`--plan`, and 2-3 min per training cell in a real run: over budget; DESIGN.md, "The default main job")."""
 
 PRESETS: dict[str, MatrixSpec] = {
     # tests: one algorithm, baseline and SRPL, both datasets, a two-epoch run on tiny networks
