@@ -154,7 +154,10 @@ class _RayPool:
             refs.append(self.remote.remote(it, self.cache, self.scratch_root, payload))
         out = []
         for it, ref in zip(items, refs):
-            r = prepare(it, caches[0]) if ref is None else ray.get(ref)
+            try:
+                r = prepare(it, caches[0]) if ref is None else ray.get(ref)
+            except ray.exceptions.RayError as exc:  # its node died more often than the retries allow
+                r = {"ok": False, "path": it.label, "error": _one_line(exc)}
             data = r.pop("bytes", None)
             if data is not None and it.target and not Path(it.target).is_file():
                 Path(it.target).parent.mkdir(parents=True, exist_ok=True)
