@@ -324,13 +324,11 @@ def _plain(x: Any) -> Any:
 DRIVING_COST_LIMIT = 3.0
 """Driving cost limit d per episode, for all ten agents alike. The per-step cost is 2 * I[crash] + 2 * I[off
 road] and leaving the road ends the episode, so every episode that ends off road costs at least 2. With d <= 2
-a young policy (OOR ~0.8) can satisfy the constraint only by never leaving the road, and the projection
-methods (CPO, OnCRPO) spend the run in their cost-only recovery step, whose cheapest outcome is the quickest
-exit: measured, CPO stayed at SR 0.00 with episode cost ~2.1-2.5 through 60k steps at d = 1 and d = 2, and
-reached held-out SR 0.80 at d = 3 and 1.00 at d = 5 (DESIGN.md, "Why agents learned late"). d = 3 is the
-smallest whole limit above the one-exit floor that keeps the constraint binding (trained agents' episode
-costs are 2-5). The study does not state its limit; OmniSafe's MetaDrive presets use 0 (PPOLag) and 1 (CPO)
-on MetaDrive's own cost scale. The study's Table I costs (1.15-2.61) sit below it."""
+a young policy, which leaves the road in most episodes, can meet the constraint only by never leaving it, and
+the projection methods (CPO, OnCRPO) spend the run in their cost-only recovery step, whose cheapest outcome
+is the quickest exit. d = 3 is the smallest whole limit above that one-exit floor that still binds. The
+study does not state its limit; OmniSafe's MetaDrive presets use 0 (PPOLag) and 1 (CPO) on MetaDrive's own
+cost scale. The measurements behind the choice are in DESIGN.md ("Why agents learned late")."""
 
 
 DRIVING_PRESET: dict[str, Any] = {

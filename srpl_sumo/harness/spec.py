@@ -174,9 +174,8 @@ def _datasets(train: int, val: int, womd: str = "synthetic", nuplan: str = "synt
 
 
 QUICK_STEPS = 60_000
-"""Training steps per run of the quick preset: enough for all five learners to drive the synthetic scenes
-under MetaDrive's rules and d = 3, and within the 30-minute budget on 2 cores (80,000 measured 32.7 min in
-`--plan`, and 2-3 min per training cell in a real run: over budget; DESIGN.md, "The default main job")."""
+"""Training steps per run of the quick preset: what 20 runs can have in the 30-minute budget on 2 cores; what
+its agents reach with it, and what a larger budget cost, are in DESIGN.md ("The default main job, measured")."""
 
 PRESETS: dict[str, MatrixSpec] = {
     # tests: one algorithm, baseline and SRPL, both datasets, a two-epoch run on tiny networks
