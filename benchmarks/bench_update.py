@@ -20,6 +20,7 @@ observation 156):
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import statistics
 import sys
@@ -104,7 +105,7 @@ def minibatch_gflop(batch: int = MINIBATCH) -> float:
     flops = 0.0
     for net_out in (ACT_DIM, 1, 1):
         dims = sizes + (net_out,)
-        for k, (i, o) in enumerate(zip(dims[:-1], dims[1:])):
+        for k, (i, o) in enumerate(itertools.pairwise(dims)):
             flops += 2 * batch * i * o * (2 if k == 0 else 3)
     return flops / 1e9
 
@@ -137,14 +138,11 @@ def rollout_us(repeats: int) -> dict[str, float]:
 def whole_update_s(args) -> dict:
     """Median seconds of one PPOLag update per variant, each from the same initial weights and batch."""
     from srpl_sumo.algos import TrainConfig
-    from srpl_sumo.algos.core.buffer import RolloutBatch
+    from srpl_sumo.algos.core.buffer import random_batch
     from srpl_sumo.algos.core.trainer import make_learner
 
     n = args.update_samples
-    g = torch.Generator().manual_seed(0)
-    batch = RolloutBatch(torch.rand(n, OBS_DIM, generator=g), torch.randn(n, ACT_DIM, generator=g),
-                         torch.randn(n, generator=g) - 3.0, torch.randn(n, generator=g),
-                         torch.randn(n, generator=g), torch.randn(n, generator=g), torch.randn(n, generator=g))
+    batch = random_batch(n, OBS_DIM, ACT_DIM)
     cfg = TrainConfig(algo="ppo_lag", algo_config={"target_kl": 1e9, "update_iters": args.update_passes})
     variants = {"sequential, 1 thread": (1, 1), "threaded, update_threads 2": (1, 2),
                 "sequential, 2 intra-op threads": (2, 1)}

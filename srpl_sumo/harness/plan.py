@@ -9,6 +9,7 @@ local backend (this machine's cores) and for a Ray cluster of N CPUs.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import json
 import math
@@ -159,24 +160,18 @@ def _update_s_per_step(algo: str, spec: MatrixSpec, obs_dim: int, act_dim: int, 
     expected passes. A synthetic batch costs what a real one does: the work depends on shapes only."""
     import torch
 
-    from srpl_sumo.algos import TrainConfig
-    from srpl_sumo.algos.core.buffer import RolloutBatch
+    from srpl_sumo.algos import PPOConfig, TrainConfig
+    from srpl_sumo.algos.core.buffer import random_batch
     from srpl_sumo.algos.core.trainer import make_learner
-    overrides = dict(spec.train_overrides)
-    base_cfg = TrainConfig(algo=algo, hidden_sizes=spec.hidden_sizes, torch_threads=1,
-                           **{k: v for k, v in overrides.items() if k != "algo_config"})
-    g = torch.Generator().manual_seed(0)
-    batch = RolloutBatch(torch.rand(samples, obs_dim, generator=g), torch.randn(samples, act_dim, generator=g),
-                         torch.randn(samples, generator=g) - 3.0, torch.randn(samples, generator=g),
-                         torch.randn(samples, generator=g), torch.randn(samples, generator=g),
-                         torch.randn(samples, generator=g))
-    ppo_family = hasattr(base_cfg.algo_config, "clip_ratio")
+
+    overrides = {k: v for k, v in spec.train_overrides.items() if k != "s2c"}  # the S2C is timed in the run
+    base_cfg = TrainConfig(algo=algo, hidden_sizes=spec.hidden_sizes, torch_threads=1, **overrides)
+    ppo_family = isinstance(base_cfg.algo_config, PPOConfig)
+    batch = random_batch(samples, obs_dim, act_dim)
     times = []
     for passes in (1, 2):
         extra = {"update_iters": passes, **({"target_kl": 1e9} if ppo_family else {})}
-        cfg = TrainConfig(algo=algo, hidden_sizes=spec.hidden_sizes, torch_threads=1,
-                          algo_config={**dict(overrides.get("algo_config", {})), **extra},
-                          **{k: v for k, v in overrides.items() if k not in ("algo_config", "s2c")})
+        cfg = dataclasses.replace(base_cfg, algo_config=dataclasses.replace(base_cfg.algo_config, **extra))
         torch.manual_seed(0)
         learner = make_learner(cfg, obs_dim, act_dim)
         t0 = time.perf_counter()
