@@ -40,7 +40,8 @@ class Throughput:
     eval_s_per_step: float
     """Env step with a deterministic policy, per step."""
     episode_steps: float
-    """Mean length of the Expert's (log-replay) episodes."""
+    """Mean length of the Expert's (log-replay) episodes: every evaluation episode is priced at it, as a trained
+    agent drives its route to the end."""
     convert_s_per_scenario: float
     """Generation/loading plus network conversion of one scenario."""
     cell_start_s: float
@@ -53,14 +54,10 @@ class Throughput:
     """One generated scenario pickle."""
     source: str = "calibration"
     agent_episode_steps: float = 0.0
-    """Mean episode length of the calibration's training run (a young agent's; 0: the Expert's). Evaluation
-    is costed at the Expert's length: a trained agent drives its route to the end."""
+    """Mean episode length of the calibration's training run (a young agent's); recorded, not priced."""
     train_start_s: float = 0.0
     """Fixed cost of a training cell beyond `cell_start_s`: its first epoch's cold scenario loads, the
     workers' start, checkpoints (0: none measured)."""
-
-    def eval_steps(self, agent: str) -> float:
-        return self.episode_steps
 
     def update_s(self, algo: str | None, srpl: bool) -> float:
         key = "srpl" if srpl else "base"
@@ -82,7 +79,7 @@ def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 
     if cell.kind == "train":
         return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap), p.get("algo"))
     if cell.kind == "eval":
-        return tp.cell_start_s + int(p["count"]) * tp.eval_steps(p["agent"]) * tp.eval_s_per_step
+        return tp.cell_start_s + int(p["count"]) * tp.episode_steps * tp.eval_s_per_step
     if cell.kind == "obs":
         return tp.cell_start_s + spec.dataset(p["dataset"]).val_count * tp.episode_steps * tp.eval_s_per_step
     return tp.cell_start_s  # stab: forward passes only
@@ -359,7 +356,7 @@ def format_plan(spec: MatrixSpec, plan: Plan) -> str:
              f"cells: {kinds} ({sum(plan.cells.values())} in all)"]
     lines.append(f"training env steps: {plan.env_steps_train:,} ({plan.cells.get('train', 0)} runs x "
                  f"{spec.total_steps:,}); evaluation episodes: {plan.eval_episodes:,} "
-                 f"(Expert {tp.episode_steps:.0f} steps per episode, agents ~{tp.eval_steps('agent'):.0f})")
+                 f"(priced at the Expert's {tp.episode_steps:.0f} steps per episode)")
     lines.append(f"throughput ({tp.source}), per core: training {base:,.0f} env steps/s baseline, "
                  f"{srpl:,.0f} SRPL (collection alone {1 / tp.collect_s_per_step:,.0f}"
                  + "".join(f"; {a} {1 / (tp.collect_s_per_step + tp.update_s(a, False)):,.0f}" for a in spec.algos
