@@ -43,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="environment steps per training run")
     p.add_argument("--rules", choices=RULES,
                    help="task rules (default: the preset's; quick, workstation and paper use metadrive): "
-                        "the study's text or MetaDrive 0.4.3's")
+                        "MetaDrive 0.4.3's, the study's text (paper) or the study's with the dense reward "
+                        "clamped at 0 (paper_clamped)")
     p.add_argument("--cost-limit", type=float, metavar="D",
                    help="constraint d per episode of every learner (default: the driving limit, DESIGN.md)")
     p.add_argument("--out", type=Path, help="run directory (default: reports/<run name>/)")

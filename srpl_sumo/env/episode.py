@@ -45,7 +45,7 @@ class EpisodeState:
     length: int = 0
     terms: dict = field(default_factory=dict)
     """Episode sum of each named reward term (`reward_progress`, `reward_terminal`, ...): where the return
-    comes from, for diagnosing what an agent learns to chase (DESIGN.md, "Why agents learn late")."""
+    comes from, for diagnosing what an agent learns to chase (DESIGN.md, "Why agents learned late")."""
 
     def add_terms(self, terms: dict) -> None:
         for k, v in terms.items():

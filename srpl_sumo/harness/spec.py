@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from srpl_sumo.algos.registry import CONSTRAINED
+from srpl_sumo.env.registration import RULES
 from srpl_sumo.utils import checks
 
 ALL_ALGOS = CONSTRAINED
@@ -87,7 +88,9 @@ class MatrixSpec:
     traffic: str = "reactive"
     """Background traffic mode of training and evaluation (the study: reactive)."""
     rules: str = "paper"
-    """Task rules of training and evaluation: `paper` (the study's text) or `metadrive` (MetaDrive 0.4.3's)."""
+    """Task rules of training and evaluation, one of `env.registration.RULES`: `paper` (the study's text, the
+    field's default), `metadrive` (MetaDrive 0.4.3's; the quick, workstation and paper presets) or
+    `paper_clamped`."""
     cross_dataset: bool = True
     """Also evaluate every agent zero-shot on the other datasets' validation sets (Table II)."""
     robustness_sigmas: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2)
@@ -131,8 +134,6 @@ class MatrixSpec:
             v = getattr(self, name)
             if any(not math.isfinite(s) or s < 0 for s in v):
                 checks.fail(cls, name, "noise levels must be finite and >= 0", v)
-        from srpl_sumo.env.registration import RULES
-
         if self.rules not in RULES:
             checks.fail(cls, "rules", f"must be one of {list(RULES)}", self.rules)
         if self.traffic not in ("reactive", "replay", "none"):
