@@ -1,7 +1,8 @@
 """Do agents learn here, and how fast: train agents for a budget and seeds, then drive train and held-out scenes.
 
     python benchmarks/bench_learning.py [--agents ppo_lag s-ppo_lag] [--ablation] [--steps 1000000]
-        [--seeds 0 1 2] [--rules metadrive|paper] [--train PATH ...] [--heldout PATH ...] [--synthetic womd-like --train-count 200
+        [--seeds 0 1 2] [--rules metadrive|paper|paper_clamped] [--train PATH ...] [--heldout PATH ...]
+        [--heldout-egos K] [--synthetic womd-like --train-count 200
         --heldout-count 50] [--workers 2] [--out reports/bench_learning] [--no-eval]
 
 Agents: an algorithm name (`ppo_lag`), `s-<algo>` for SRPL with srpl_sumo.srpl's defaults, or
@@ -94,6 +95,24 @@ def scene_sets(args: argparse.Namespace) -> tuple[dict, list, list, str]:
             raise SystemExit(f"{p}: scenes: not found")
     return {"scenarios": train}, train, [str(p) for p in args.heldout], \
         f"train {', '.join(map(str, args.train))}; held out {', '.join(map(str, args.heldout)) or '-'}"
+
+
+def other_ego_scenes(paths: list[str], per_scene: int) -> list:
+    """Unseen drives on the training maps: per scene, the `per_scene` longest drives (over 10 m) of other
+    logged vehicles as the ego (`Scenario.with_ego`; the Expert drives these at SR 1.0, DESIGN.md)."""
+    from srpl_sumo.scenario import find_scenario_files, load
+    from srpl_sumo.scenario.errors import ScenarioError
+
+    out = []
+    for f in find_scenario_files(paths):
+        try:
+            s = load(f)
+        except ScenarioError as e:
+            print(f"--heldout-egos: {e} (skipped)")
+            continue
+        others = sorted((t for t in s.ego_candidates() if t != s.ego_id), key=lambda t: -s.track(t).path_length_m())
+        out += [s.with_ego(t) for t in others if s.track(t).path_length_m() > 10.0][:per_scene]
+    return out
 
 
 def make_config(agent: Agent, seed: int, env_kwargs: dict, args: argparse.Namespace) -> TrainConfig:
@@ -286,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train", type=Path, nargs="+", default=[SHARED / "womd_gpudrive", SHARED / "womd_scenarionet"])
     p.add_argument("--heldout", type=Path, nargs="*", default=[SHARED / "nuscenes_scenarionet"],
                    help="held-out scenes (default: the nuScenes files, a cross-dataset set; pass unseen WOMD files)")
+    p.add_argument("--heldout-egos", type=int, default=0, metavar="K",
+                   help="also drive an `egos` split: per training scene, the K longest drives of other logged "
+                        "vehicles as the ego (unseen routes on the training maps; more pairs for the Wilcoxon test)")
     p.add_argument("--synthetic", metavar="FLAVOUR", help="synthetic scenes instead of --train/--heldout")
     p.add_argument("--train-count", type=int, default=200)
     p.add_argument("--heldout-count", type=int, default=50)
@@ -317,13 +339,15 @@ def main(argv: list[str] | None = None) -> int:
     report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers, rules {args.rules}\n"]
     if not args.no_eval:
         splits = {"train": train_scenes, "heldout": heldout_scenes}
+        if args.heldout_egos > 0 and not args.synthetic:
+            splits["egos"] = other_ego_scenes(train_scenes, args.heldout_egos)
         evals = evaluate_all(runs, splits, args.traffic, args.rules)
         table = results_table(agents, args.seeds, evals, [s for s, v in splits.items() if v])
         report.append("## Final deterministic policies (mean over seeds, std over seeds)\n\n" + markdown(table))
-        if heldout_scenes:
-            wil = wilcoxon_table(agents, args.seeds, evals, "heldout")
+        for split in (s for s in ("heldout", "egos") if splits.get(s)):
+            wil = wilcoxon_table(agents, args.seeds, evals, split)
             if len(wil):
-                report.append("## Paired Wilcoxon, SRPL vs baseline, held-out per-scene means\n\n"
+                report.append(f"## Paired Wilcoxon, SRPL vs baseline, `{split}` per-scene means\n\n"
                               + markdown(wil))
     calib = s2c_calibration(agents, args.seeds, run_dirs)
     if len(calib):

@@ -24,3 +24,18 @@ def test_agents_and_variants_build_distinct_valid_configs(tmp_path):
     for bad in ("sac", "ppo_lag:fifo", "s-ppo_lag:nope"):
         with pytest.raises(SystemExit):
             bl.parse_agent(bad)
+
+
+def test_other_ego_split_holds_unseen_drives_of_the_training_maps(shared_scenarios):
+    from srpl_sumo.scenario import find_scenario_files, load
+
+    paths = [str(shared_scenarios / "womd_gpudrive"), str(shared_scenarios / "womd_scenarionet")]
+    named = {s.scenario_id: s.ego_id for s in map(load, find_scenario_files(paths))}
+    two = bl.other_ego_scenes(paths, 2)
+    assert 0 < len(two) <= 2 * len(named)
+    for s in two:
+        base, _, ego = s.scenario_id.partition("@")
+        assert base in named and ego == s.ego_id != named[base]  # another vehicle of a training scene
+        assert s.track(s.ego_id).path_length_m() > 10.0
+    four = bl.other_ego_scenes(paths, 4)
+    assert len(four) > len(two) and {s.scenario_id for s in two} <= {s.scenario_id for s in four}
