@@ -137,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(result.report["table_i"]["md"].read_text(encoding="utf-8"))
         print(result.report["wilcoxon"]["md"].read_text(encoding="utf-8"))
+    if "driving_check" in result.report:
+        print(result.report["driving_check"])
     print(f"index: {result.report.get('index')}")
     blocked = [cid for cid, err in result.failed.items() if err.startswith("blocked by")]
     for cid, err in result.failed.items():

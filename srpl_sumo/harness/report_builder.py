@@ -8,7 +8,7 @@ cells are found by the ids of `harness/ids.py`.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -246,6 +246,28 @@ def _training_curves_section(run: _Run, written: dict[str, Any]) -> list[str]:
     return notes
 
 
+DRIVES_SR = 0.5
+"""Median validation SR below which a run's agents are flagged as not yet driving (issue 13's bar)."""
+
+
+def driving_check(all_episodes: Sequence[pd.DataFrame]) -> str | None:
+    """One line on whether Table I compares agents that drive: the median over (agent, dataset) of the
+    validation SR, with its range; None without agent episodes."""
+    frames = [df for df in all_episodes if len(df) and df["agent"].iloc[0] != "Expert"
+              and df["train_dataset"].iloc[0] == df["eval_dataset"].iloc[0]]
+    if not frames:
+        return None
+    sr = pd.Series([float(pd.to_numeric(df["success"], errors="coerce").mean()) for df in frames]).dropna()
+    if sr.empty:
+        return None
+    line = (f"agents' validation SR (Table I, {len(sr)} agent x dataset cells): median {sr.median():.2f}, "
+            f"range {sr.min():.2f}-{sr.max():.2f}")
+    if sr.median() < DRIVES_SR:
+        line += (f"; below {DRIVES_SR}: most agents do not drive their scenes yet, so the tables and tests compare "
+                 "agents that cannot drive (more steps: `--steps`, or `--preset workstation`)")
+    return line
+
+
 def _files(written: Mapping[str, Any], *names: str) -> list[Path]:
     out = []
     for n in names:
@@ -296,6 +318,10 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
               f"{spec.total_steps:,} steps per run")]
     if wall_s is not None:
         notes.append(f"wall time of the last call: {wall_s:.0f} s")
+    check = driving_check(all_episodes)
+    if check:
+        notes.append(check)
+        written["driving_check"] = check
     notes += [f"FAILED {cid}: {err}" for cid, err in (failed or {}).items()]
     notes += [f"scenario dropped: {f}" for f in dropped] + curve_notes
     written["index"] = _index_section(run, written, hashes, notes)

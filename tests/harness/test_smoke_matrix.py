@@ -46,6 +46,7 @@ def test_smoke_report_is_complete(reference):
     index = (reference / "index.md").read_text()
     for f in list((reference / "tables").iterdir()) + list((reference / "plots").iterdir()):
         assert f"]({f.parent.name}/{f.name})" in index, f.name
+    assert "agents' validation SR (Table I, 4 agent x dataset cells): median" in index
     assert "scenario-set hash `womd/val`" in index and "seeds: 0" in index and "| torch |" in index
     table = pd.read_csv(reference / "tables" / "table_i_in_distribution.csv")
     assert set(table["column"]) == {"Expert", "PPOLag", "S-PPOLag"} and table["mean"].notna().all()
