@@ -178,6 +178,11 @@ QUICK_STEPS = 60_000
 """Training steps per run of the quick preset: what 20 runs can have in the 30-minute budget on 2 cores; what
 its agents reach with it, and what a larger budget cost, are in DESIGN.md ("The default main job, measured")."""
 
+QUICK_COST_LIMIT = 5.0
+"""The quick preset's cost limit d, above DRIVING_COST_LIMIT (3): at d = 3 the projection methods (CPO,
+OnCRPO) spend most of a 60k-step run in cost recovery and do not learn to drive (DESIGN.md, "The default
+main job, measured"); the longer presets keep d = 3."""
+
 PRESETS: dict[str, MatrixSpec] = {
     # tests: one algorithm, baseline and SRPL, both datasets, a two-epoch run on tiny networks
     "smoke": MatrixSpec(
@@ -190,7 +195,8 @@ PRESETS: dict[str, MatrixSpec] = {
     # default: all ten agents on both synthetic sets, one seed, sized for 30 minutes on 2 cores (DESIGN.md)
     "quick": MatrixSpec(
         name="quick", datasets=_datasets(20, 20), seeds=(0,), total_steps=QUICK_STEPS, steps_per_epoch=2_000,
-        hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}}, rules="metadrive",
+        hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}, "cost_limit": QUICK_COST_LIMIT},
+        rules="metadrive",
         robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=10,
         stabilisation_observations=100, stabilisation_repeats=10),
     # between quick and paper: the study's networks and all ten agents, two seeds, one night on 16 cores
@@ -211,8 +217,8 @@ PRESETS: dict[str, MatrixSpec] = {
 - smoke (tests): PPOLag x {base, SRPL} x 2 synthetic sets (3 train / 2 val), 600
   steps, (32, 32) networks, sigma {0, 0.1}, 20 stabilisation observations: 21 cells.
 - quick (default; its wall time and Table I are in DESIGN.md): all ten agents x 2 synthetic sets (20 train /
-  20 val), one seed, QUICK_STEPS steps of 2,000 per epoch, (128, 128) networks, all six sigmas on 10
-  scenarios, 100 stabilisation observations: 135 cells.
+  20 val), one seed, QUICK_STEPS steps of 2,000 per epoch, (128, 128) networks, cost limit
+  QUICK_COST_LIMIT, all six sigmas on 10 scenarios, 100 stabilisation observations: 135 cells.
 - workstation: all ten agents x 2 synthetic sets (1,000 / 200), two seeds, 1 M steps of 20,000 per epoch,
   [512, 256, 128], 2 environments per run, 100 robustness scenarios: one night on 16 cores (`--plan --cpus 16`).
 - paper: the study's protocol, 3.84 M steps, 4 seeds, 5,000 / 1,000 scenarios, [512, 256, 128],
