@@ -259,8 +259,10 @@ def calibrate(spec: MatrixSpec) -> Throughput:
 
 
 def _calibration_key(spec: MatrixSpec) -> str:
+    """What the measured throughput depends on; the cost limit changes no step's or update's work."""
+    overrides = {k: v for k, v in spec.train_overrides.items() if k != "cost_limit"}
     return json.dumps({"algos": list(spec.algos), "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
-                       "rules": spec.rules, "overrides": spec.train_overrides,
+                       "rules": spec.rules, "overrides": overrides,
                        "epoch": spec.steps_per_epoch, "model": 2}, sort_keys=True)
 
 

@@ -109,3 +109,12 @@ def test_expected_update_passes_follow_the_measured_runs():
     assert tp.update_s("ppo_lag", True) == 6e-3 and tp.update_s("cpo", False) == 1e-3  # unmeasured: the default
     assert tp.train_s(1000, False, 1, "ppo_lag") > tp.train_s(1000, False, 1, "cpo")
     assert spec.steps_per_epoch == 2_000
+
+
+def test_calibration_is_shared_across_cost_limits_not_across_work():
+    from srpl_sumo.harness.plan import _calibration_key
+
+    quick = PRESETS["quick"]
+    tighter = quick.narrowed(train_overrides={**quick.train_overrides, "cost_limit": 1.0})
+    wider_s2c = quick.narrowed(train_overrides={**quick.train_overrides, "s2c": {"hidden": (256, 256)}})
+    assert _calibration_key(tighter) == _calibration_key(quick) != _calibration_key(wider_s2c)
