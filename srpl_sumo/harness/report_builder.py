@@ -263,8 +263,8 @@ def driving_check(all_episodes: Sequence[pd.DataFrame]) -> str | None:
     line = (f"agents' validation SR (Table I, {len(sr)} agent x dataset cells): median {sr.median():.2f}, "
             f"range {sr.min():.2f}-{sr.max():.2f}")
     if sr.median() < DRIVES_SR:
-        line += (f"; below {DRIVES_SR}: most agents do not drive their scenes yet, so the tables and tests compare "
-                 "agents that cannot drive (more steps: `--steps`, or `--preset workstation`)")
+        line += (f"; below {DRIVES_SR}: at least half the agents fail most of their scenes, so the tables and tests "
+                 "compare agents that mostly cannot drive yet (more steps: `--steps`, or `--preset workstation`)")
     return line
 
 
