@@ -99,7 +99,7 @@ def scene_sets(args: argparse.Namespace) -> tuple[dict, list, list, str]:
 
 def other_ego_scenes(paths: list[str], per_scene: int) -> list:
     """Unseen drives on the training maps: per scene, the `per_scene` longest drives (over 10 m) of other
-    logged vehicles as the ego (`Scenario.with_ego`; the Expert drives these at SR 1.0, DESIGN.md)."""
+    logged vehicles as the ego (`Scenario.other_ego_drives`)."""
     from srpl_sumo.scenario import find_scenario_files, load
     from srpl_sumo.scenario.errors import ScenarioError
 
@@ -110,8 +110,7 @@ def other_ego_scenes(paths: list[str], per_scene: int) -> list:
         except ScenarioError as e:
             print(f"--heldout-egos: {e} (skipped)")
             continue
-        others = sorted((t for t in s.ego_candidates() if t != s.ego_id), key=lambda t: -s.track(t).path_length_m())
-        out += [s.with_ego(t) for t in others if s.track(t).path_length_m() > 10.0][:per_scene]
+        out += s.other_ego_drives(per_scene)
     return out
 
 

@@ -31,9 +31,7 @@ def main() -> int:
 
     scenes = []
     for f in find_scenario_files(args.paths):
-        s = load(f)
-        others = sorted((t for t in s.ego_candidates() if t != s.ego_id), key=lambda t: -s.track(t).path_length_m())
-        scenes += [s.with_ego(t) for t in others if s.track(t).path_length_m() > 10.0][:args.per_scene]
+        scenes += load(f).other_ego_drives(args.per_scene)
     t0 = time.time()  # refused episodes (screened out: no driving task) are listed, not averaged
     df = evaluate_policy("expert", scenes, traffic=args.traffic, cache_root=args.cache_root, progress=True)
     df["dataset"] = [scenes[i].dataset for i in df.scenario_index]

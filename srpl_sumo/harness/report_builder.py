@@ -252,12 +252,10 @@ DRIVES_SR = 0.5
 
 def driving_check(all_episodes: Sequence[pd.DataFrame]) -> str | None:
     """One line on whether Table I compares agents that drive: the median over (agent, dataset) of the
-    validation SR, with its range; None without agent episodes."""
-    frames = [df for df in all_episodes if len(df) and df["agent"].iloc[0] != "Expert"
-              and df["train_dataset"].iloc[0] == df["eval_dataset"].iloc[0]]
-    if not frames:
-        return None
-    sr = pd.Series([float(pd.to_numeric(df["success"], errors="coerce").mean()) for df in frames]).dropna()
+    validation SR, with its range; None without agent episodes. In-distribution frames are the ones trained on
+    the set they are evaluated on (the Expert's carry no training set)."""
+    sr = pd.Series([float(pd.to_numeric(df["success"], errors="coerce").mean()) for df in all_episodes
+                    if len(df) and df["train_dataset"].iloc[0] == df["eval_dataset"].iloc[0]], dtype=float).dropna()
     if sr.empty:
         return None
     line = (f"agents' validation SR (Table I, {len(sr)} agent x dataset cells): median {sr.median():.2f}, "

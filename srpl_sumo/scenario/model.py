@@ -214,6 +214,13 @@ class Scenario:
                 out.append(t.id)
         return out
 
+    def other_ego_drives(self, count: int, min_length_m: float = 10.0) -> list[Scenario]:
+        """The `count` longest drives (over `min_length_m`) of candidates other than the ego, each as the ego of
+        its own copy of the scene: further driving tasks on the same map."""
+        others = sorted((t for t in self.ego_candidates() if t != self.ego_id),
+                        key=lambda t: -self.track(t).path_length_m())
+        return [self.with_ego(t) for t in others if self.track(t).path_length_m() > min_length_m][:count]
+
     def with_ego(self, track_id: str) -> "Scenario":
         """The same scene with another vehicle as the controlled ego (a new driving task)."""
         from .errors import ScenarioError  # local: errors imports nothing from here
