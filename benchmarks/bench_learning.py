@@ -228,8 +228,11 @@ def wilcoxon_table(agents: list[Agent], seeds: list[int], evals: dict, split: st
 
 
 def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd.DataFrame:
-    """Per SRPL agent and epoch, mean over seeds: held-out accuracy of target/online vs majority, and ECE."""
+    """Per SRPL agent and epoch, mean over seeds: held-out accuracy of target/online vs majority, ECE, and the
+    measures that do not depend on the label frequencies (AUROC, skill; runs logged before they existed lack
+    them)."""
     cols = ["s2c/target_accuracy", "s2c/accuracy", "s2c/majority_accuracy", "s2c/target_ece", "s2c/ece",
+            "s2c/target_auroc", "s2c/auroc", "s2c/target_skill", "s2c/skill", "s2c/near_share",
             "s2c/target_loss", "s2c/loss", "s2c/prior_loss"]
     frames = []
     for agent in (a for a in agents if a.srpl):
@@ -248,6 +251,23 @@ def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd
     out = pd.concat(frames).rename(columns=lambda c: c.replace("s2c/", ""))
     out["env_steps"] = out["env_steps"].astype(int)
     return out
+
+
+def calibration_summary(calib: pd.DataFrame) -> str:
+    """One line per SRPL agent on the label-frequency-free measures: the range of the target's AUROC and skill over
+    the epochs that logged them, and how many epochs clear chance (AUROC > 0.5, skill > 0)."""
+    if "target_auroc" not in calib:
+        return ""
+    lines = []
+    for agent, df in calib.groupby("agent", sort=False):
+        df = df.dropna(subset=["target_auroc", "target_skill"])
+        if len(df):
+            lines.append(f"{agent}: target AUROC {df['target_auroc'].min():.3f}-{df['target_auroc'].max():.3f} "
+                         f"(above 0.5 in {int((df['target_auroc'] > 0.5).sum())}/{len(df)} epochs), skill "
+                         f"{df['target_skill'].min():+.3f} to {df['target_skill'].max():+.3f} (above 0 in "
+                         f"{int((df['target_skill'] > 0).sum())}/{len(df)}); violation ahead in "
+                         f"{df['near_share'].min():.1%}-{df['near_share'].max():.1%} of held-out states")
+    return "".join(f"\n\n{line}" for line in lines)
 
 
 def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.DataFrame, out: Path) -> list[Path]:
@@ -276,7 +296,8 @@ def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.Da
     fig.tight_layout()
     paths = save_figure(fig, out / "curves")
     if len(calib):
-        fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), squeeze=False)
+        has_auroc = "target_auroc" in calib and calib["target_auroc"].notna().any()
+        fig, axes = plt.subplots(1, 3 if has_auroc else 2, figsize=(13.5 if has_auroc else 9, 3.4), squeeze=False)
         for label, df in calib.groupby("agent", sort=False):
             line, = axes[0, 0].plot(df["env_steps"], df["target_accuracy"], label=f"{label} target")
             axes[0, 0].plot(df["env_steps"], df["majority_accuracy"], ls=":", color=line.get_color(),
@@ -284,6 +305,12 @@ def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.Da
             axes[0, 0].plot(df["env_steps"], df["accuracy"], ls="--", color=line.get_color(), label=f"{label} online")
             axes[0, 1].plot(df["env_steps"], df["target_ece"], color=line.get_color(), label=f"{label} target")
             axes[0, 1].plot(df["env_steps"], df["ece"], ls="--", color=line.get_color(), label=f"{label} online")
+            if has_auroc:
+                axes[0, 2].plot(df["env_steps"], df["target_auroc"], color=line.get_color(), label=f"{label} target")
+                axes[0, 2].plot(df["env_steps"], df["auroc"], ls="--", color=line.get_color(), label=f"{label} online")
+        if has_auroc:
+            axes[0, 2].axhline(0.5, color="grey", lw=0.8, ls=":")
+            axes[0, 2].set_title("S2C held-out AUROC, violation within H_s")
         axes[0, 0].set_title("S2C held-out top-1 accuracy")
         axes[0, 1].set_title("S2C held-out ECE")
         for ax in axes[0]:
@@ -354,7 +381,8 @@ def main(argv: list[str] | None = None) -> int:
         report.append("## S2C held-out calibration per epoch (target = the model the policy sees)\n\n"
                       + markdown(calib, ".3f")
                       + "\n\nepochs with target accuracy above the majority bin: "
-                      + ", ".join(f"{a}: {int(r['sum'])}/{int(r['count'])}" for a, r in above.iterrows()))
+                      + ", ".join(f"{a}: {int(r['sum'])}/{int(r['count'])}" for a, r in above.iterrows())
+                      + calibration_summary(calib))
     text = "\n\n".join(report) + "\n"
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "report.md", text)

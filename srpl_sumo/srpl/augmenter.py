@@ -13,7 +13,7 @@ import torch
 
 from .buffer import HistoryBuffer, LabelBuffer
 from .config import S2CConfig
-from .diagnostics import expected_calibration_error, top1_accuracy
+from .diagnostics import expected_calibration_error, top1_accuracy, violation_auroc
 from .labels import steps_to_cost_labels
 from .model import S2CModel, TargetProbs, numpy_features, scale_log_probs
 
@@ -206,25 +206,35 @@ class SRPLAugmenter:
         return np.concatenate(chunks).astype(np.float64)
 
     def evaluate(self) -> dict[str, float]:
-        """Held-out NLL, top-1 accuracy and ECE of the online model (`loss`, `accuracy`, `ece`) and of the target
-        the policy sees (`target_loss`, `target_accuracy`, `target_ece`), and the accuracy of always guessing the
-        most frequent held-out bin (`majority_accuracy`: the bar a useful model must clear), with its NLL
-        counterpart `prior_loss`: the held-out labels' NLL under their own frequencies (the label entropy)."""
-        keys = ("loss", "accuracy", "ece", "target_loss", "target_accuracy", "target_ece", "majority_accuracy",
-                "prior_loss")
+        """Held-out diagnostics of the online model (`loss`, `accuracy`, `ece`, `auroc`, `skill`) and of the target
+        the policy sees (the same with a `target_` prefix), and what the label frequencies alone achieve.
+
+        - `loss`: NLL; `prior_loss`: the held-out labels' NLL under their own frequencies (the label entropy);
+          `skill` = 1 - loss / prior_loss, the share of that entropy the model explains (> 0: it knows more
+          about a state than the label frequencies do).
+        - `accuracy`: top-1; `majority_accuracy`: always guessing the most frequent held-out bin.
+        - `auroc`: `violation_auroc`, how well P(violation within the horizon) ranks states with a violation ahead
+          above the others (0.5: no better than chance); `near_share`: the share of such states.
+        - `ece`: top-label expected calibration error."""
+        keys = ("loss", "accuracy", "ece", "auroc", "skill", "target_loss", "target_accuracy", "target_ece",
+                "target_auroc", "target_skill", "majority_accuracy", "prior_loss", "near_share")
         if len(self.heldout) == 0:
             return {k: float("nan") for k in keys}
         raw, bins = self.heldout.arrays()
         obs = self.s2c_inputs(raw)
         counts = np.bincount(bins, minlength=self.extra_dim)
         freq = counts[counts > 0] / bins.size
-        out = {"majority_accuracy": float(counts.max() / bins.size), "prior_loss": float(-np.sum(freq * np.log(freq)))}
+        prior_loss = float(-np.sum(freq * np.log(freq)))
+        out = {"majority_accuracy": float(counts.max() / bins.size), "prior_loss": prior_loss,
+               "near_share": float(np.mean(bins < self.extra_dim - 1))}
         for prefix, model in (("", self.model), ("target_", self.target)):
             log_p = self._heldout_log_probs(model, obs)
             p = np.exp(log_p)
-            out.update({f"{prefix}loss": float(-np.mean(log_p[np.arange(bins.size), bins])),
-                        f"{prefix}accuracy": top1_accuracy(p, bins),
-                        f"{prefix}ece": expected_calibration_error(p, bins)})
+            loss = float(-np.mean(log_p[np.arange(bins.size), bins]))
+            out.update({f"{prefix}loss": loss, f"{prefix}accuracy": top1_accuracy(p, bins),
+                        f"{prefix}ece": expected_calibration_error(p, bins),
+                        f"{prefix}auroc": violation_auroc(p, bins),
+                        f"{prefix}skill": 1.0 - loss / prior_loss if prior_loss > 0 else float("nan")})
         return {k: out[k] for k in keys}
 
     def state_dict(self, include_buffers: bool = True) -> dict:

@@ -40,6 +40,25 @@ def expected_calibration_error(probs: np.ndarray, labels: np.ndarray, n_conf_bin
     return float(np.sum(np.abs(gap)) / y.size)
 
 
+def violation_auroc(probs: np.ndarray, labels: np.ndarray) -> float:
+    """AUROC of P(violation within the horizon) = 1 - p(last bin) for telling states with a violation ahead
+    (label below the last bin) from the rest; ties share ranks. NaN when either kind is absent.
+
+    Top-1 accuracy cannot beat the majority bin once violations are rare (a few percent of states, spread over
+    the near bins); this asks instead whether the model ranks states that are about to violate above those
+    that are not, independent of the label frequencies."""
+    from scipy.stats import rankdata
+
+    p, y = _check(probs, labels)
+    near = y < p.shape[1] - 1
+    n_near = int(near.sum())
+    n_far = y.size - n_near
+    if n_near == 0 or n_far == 0:
+        return float("nan")
+    ranks = rankdata(1.0 - p[:, -1])
+    return float((ranks[near].sum() - n_near * (n_near + 1) / 2) / (n_near * n_far))
+
+
 def plot_episode_prediction(probs: np.ndarray, true_bins: np.ndarray, path: str | Path, *, bin_size: int = 2,
                             costs: np.ndarray | None = None, title: str | None = None) -> tuple[Path, Path]:
     """Heat map of the predicted bin distribution over one episode's steps, with the true bin on top.

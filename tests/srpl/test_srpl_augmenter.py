@@ -14,6 +14,7 @@ from srpl_sumo.srpl import (
     plot_episode_prediction,
     steps_to_cost_labels,
     top1_accuracy,
+    violation_auroc,
 )
 
 OBS_DIM = 16
@@ -66,6 +67,8 @@ def test_s2c_learns_known_steps_to_cost_function():
     assert majority < 0.3
     assert diag["accuracy"] >= 0.9 and diag["loss"] < 0.5 and diag["majority_accuracy"] < 0.3
     assert diag["target_accuracy"] == diag["accuracy"]  # period 1: the target is the online model
+    assert diag["target_auroc"] > 0.9 and diag["target_skill"] > 0.5, diag
+    assert 0 < diag["near_share"] < 1
 
 
 def test_ece_hand_example():
@@ -79,6 +82,18 @@ def test_ece_hand_example():
     assert expected_calibration_error(probs, labels, n_conf_bins=1) == pytest.approx(abs(0.75 - 0.75))
     assert expected_calibration_error(np.array([[1.0, 0.0]]), np.array([0])) == pytest.approx(0.0)
     assert top1_accuracy(probs, labels) == pytest.approx(0.75)
+
+
+def test_violation_auroc_hand_example():
+    # 3 bins, the last = no violation ahead; scores 1 - p(last): near states 0.9, 0.6; far states 0.6, 0.1
+    probs = np.array([[0.5, 0.4, 0.1], [0.3, 0.3, 0.4], [0.2, 0.4, 0.4], [0.05, 0.05, 0.9]])
+    labels = np.array([0, 1, 2, 2])
+    near = [0.9, 0.6]
+    far = [0.6, 0.1]
+    pairs = [1.0 if a > b else 0.5 if a == b else 0.0 for a in near for b in far]  # a tie counts one half
+    assert violation_auroc(probs, labels) == pytest.approx(np.mean(pairs))
+    assert violation_auroc(probs, np.array([2, 2, 2, 2])) != violation_auroc(probs, np.array([2, 2, 2, 2]))  # NaN
+    assert violation_auroc(probs[::-1], labels) < 0.5  # reversed ranking is worse than chance
 
 
 def test_augment_grows_by_n_bins_and_is_detached():
