@@ -8,7 +8,8 @@ are short and simply redone. Kinds:
 - `data`: per dataset, the deterministic train/validation split (synthetic sets are generated and
   written as ScenarioNet pickles), every scenario converted through the net cache (failures listed and
   dropped), dataset statistics.
-- `train`: one agent (algorithm, SRPL on/off, seed) on a dataset's training split.
+- `train`: one agent (algorithm, SRPL on/off, seed) on a trained dataset's training split (an evaluation-only
+  dataset, `DatasetSpec.trained=False`, has none).
 - `eval`: one agent or the Expert on the first `count` validation scenarios of a dataset at a lidar
   noise level, one episode per scenario, deterministic actions -> `episodes.csv`.
 - `obs`: the observations the stabilisation analysis feeds every policy (Expert drives, sampled states).
@@ -118,7 +119,7 @@ def matrix_params(spec: MatrixSpec) -> list[CellParams]:
     if spec.stabilisation_sigmas:
         out.append(ObsParams(spec.datasets[0].key, spec.stabilisation_observations, spec.eval_seed, spec.traffic,
                              spec.rules))
-    for ds in spec.datasets:
+    for ds in spec.trained_datasets:
         for algo in spec.algos:
             for srpl in spec.srpl:
                 for seed in spec.seeds:

@@ -124,11 +124,16 @@ def _main_tables(run: _Run, written: dict[str, Any]) -> list[pd.DataFrame]:
     per-episode frames they pooled."""
     spec, titles, all_episodes = run.spec, run.titles, []
     keys = [d.key for d in spec.datasets]
-    table_i = [_block(run, k, k, titles[k], all_episodes) for k in keys]
+    trained = [d.key for d in spec.trained_datasets]
+    table_i = [_block(run, k, k, titles[k], all_episodes) for k in trained]
     table_ii = []
     if spec.cross_dataset and len(keys) > 1:
         table_ii = [_block(run, train_ds, eval_ds, f"{titles[train_ds]} -> {titles[eval_ds]}", all_episodes)
-                    for eval_ds in keys for train_ds in keys if train_ds != eval_ds]
+                    for eval_ds in keys for train_ds in trained if train_ds != eval_ds]
+        for k in keys:  # an evaluation-only set's Expert episodes, which no Table I block collects
+            if k not in trained and (expert := run.episodes(ids.expert_eval_id(k, spec.dataset(k).val_count))) is not None:
+                all_episodes.append(expert.assign(agent="Expert", algo="expert", srpl=False, seed=-1,
+                                                  train_dataset="", eval_dataset=k, sigma=0.0))
     n_val = spec.datasets[0].val_count if len({d.val_count for d in spec.datasets}) == 1 else None
     written["table_i"] = write_table_i(table_i, spec.algos, run.tables_dir, n_val)
     wilcoxon_tables = {"Table I": table_i}
@@ -231,7 +236,7 @@ def _stabilisation_section(run: _Run, written: dict[str, Any]) -> None:
 def _training_curves_section(run: _Run, written: dict[str, Any]) -> list[str]:
     """Training curves per dataset (mean, min-max over seeds); returns notes on runs without a curve."""
     plots, notes = [], []
-    for d in run.spec.datasets:
+    for d in run.spec.trained_datasets:
         curves: dict[tuple[str, bool], list[pd.DataFrame]] = {}
         for algo, srpl, _, cid in run.finished_seeds(ids.train_id, d.key):
             progress = run.run_dir / read_done(run.run_dir, cid)["result"]["progress"]
@@ -311,9 +316,13 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
     _robustness_section(run, written)
     _stabilisation_section(run, written)
     curve_notes = _training_curves_section(run, written)
+    trained = spec.trained_datasets
     notes = [(f"matrix `{spec.name}` (spec hash `{spec.spec_hash()}`): {len(spec.algos)} algorithms x "
-              f"{len(spec.srpl)} variants x {len(spec.datasets)} datasets x {len(spec.seeds)} seeds, "
+              f"{len(spec.srpl)} variants x {len(trained)} datasets x {len(spec.seeds)} seeds, "
               f"{spec.total_steps:,} steps per run")]
+    if len(trained) < len(spec.datasets):
+        notes.append("evaluated only (no agent trains on it; Expert and zero-shot transfer in Table II): "
+                     + ", ".join(d.title for d in spec.datasets if not d.trained))
     if wall_s is not None:
         notes.append(f"wall time of the last call: {wall_s:.0f} s")
     check = driving_check(all_episodes)

@@ -40,6 +40,10 @@ class DatasetSpec:
     """Training scenarios (study: 5,000); with user data, at most what the files hold."""
     val_count: int = 5
     """Validation scenarios (study: 1,000), disjoint from training."""
+    trained: bool = True
+    """False: an evaluation-only set. No agent trains on it; the Expert drives it and the trained sets' agents
+    are evaluated on it zero-shot (Table II). Its split is drawn as for a trained set, so its validation
+    scenarios are the ones a run that trains on it validates on."""
 
     @property
     def title(self) -> str:
@@ -119,6 +123,8 @@ class MatrixSpec:
         keys = [d.key for d in self.datasets]
         if len(set(keys)) != len(keys):
             checks.fail(cls, "datasets", "keys must be distinct", keys)
+        if not self.datasets[0].trained:
+            checks.fail(cls, "datasets", "the first dataset (robustness, stabilisation) must be trained on", keys[0])
         if not self.algos or any(a not in ALL_ALGOS for a in self.algos):
             checks.fail(cls, "algos", f"must be a non-empty subset of {list(ALL_ALGOS)}", self.algos)
         if len(set(self.algos)) != len(self.algos):
@@ -157,7 +163,15 @@ class MatrixSpec:
         d = self.to_dict()
         if d.get("rules") == "paper":
             del d["rules"]
+        for ds in d["datasets"]:  # likewise trained sets, the only kind before `trained` existed
+            if ds.get("trained", True):
+                ds.pop("trained", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
+
+    @property
+    def trained_datasets(self) -> tuple[DatasetSpec, ...]:
+        """The datasets agents train on (Table I's); the others are evaluated on only."""
+        return tuple(d for d in self.datasets if d.trained)
 
     def dataset(self, key: str) -> DatasetSpec:
         for d in self.datasets:
@@ -174,9 +188,10 @@ def _datasets(train: int, val: int, womd: str = "synthetic", nuplan: str = "synt
     return (DatasetSpec("womd", womd, train, val), DatasetSpec("nuplan", nuplan, train, val))
 
 
-QUICK_STEPS = 60_000
-"""Training steps per run of the quick preset: what 20 runs can have in the 30-minute budget on 2 cores; what
-its agents reach with it, and what a larger budget cost, are in DESIGN.md ("The default main job, measured")."""
+QUICK_STEPS = 120_000
+"""Training steps per run of the quick preset: what its 10 runs (one trained set) can have in the 30-minute budget
+on 2 cores; what its agents reach with it, and what the earlier 20 runs of 60k steps reached, are in DESIGN.md
+("The default main job, measured")."""
 
 QUICK_COST_LIMIT = 5.0
 """The quick preset's cost limit d, above DRIVING_COST_LIMIT (3): at d = 3 the projection methods (CPO,
@@ -192,9 +207,12 @@ PRESETS: dict[str, MatrixSpec] = {
                          "s2c": {"hidden": (32, 32), "updates_per_epoch": 5, "min_buffer_size": 100}},
         robustness_sigmas=(0.0, 0.1), robustness_scenarios=2, stabilisation_sigmas=(0.01, 0.1),
         stabilisation_observations=20, stabilisation_repeats=3),
-    # default: all ten agents on both synthetic sets, one seed, sized for 30 minutes on 2 cores (DESIGN.md)
+    # default: all ten agents trained on the WOMD-like set and evaluated on both, one seed, sized for 30 minutes on
+    # 2 cores (DESIGN.md)
     "quick": MatrixSpec(
-        name="quick", datasets=_datasets(20, 20), seeds=(0,), total_steps=QUICK_STEPS, steps_per_epoch=2_000,
+        name="quick", datasets=(DatasetSpec("womd", "synthetic", 20, 20),
+                                DatasetSpec("nuplan", "synthetic", 20, 20, trained=False)),
+        seeds=(0,), total_steps=QUICK_STEPS, steps_per_epoch=2_000,
         hidden_sizes=(128, 128), train_overrides={"s2c": {"hidden": (128, 128)}, "cost_limit": QUICK_COST_LIMIT},
         rules="metadrive",
         robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=10,
@@ -216,9 +234,11 @@ PRESETS: dict[str, MatrixSpec] = {
 
 - smoke (tests): PPOLag x {base, SRPL} x 2 synthetic sets (3 train / 2 val), 600
   steps, (32, 32) networks, sigma {0, 0.1}, 20 stabilisation observations: 21 cells.
-- quick (default; its wall time and Table I are in DESIGN.md): all ten agents x 2 synthetic sets (20 train /
-  20 val), one seed, QUICK_STEPS steps of 2,000 per epoch, (128, 128) networks, cost limit
-  QUICK_COST_LIMIT, all six sigmas on 10 scenarios, 100 stabilisation observations: 135 cells.
+- quick (default; its wall time and Table I are in DESIGN.md): all ten agents trained on the synthetic
+  WOMD-like set (20 train / 20 val) and evaluated on it and, zero-shot, on the NuPlan-like set (20 val; not
+  trained on: at 60k steps per run most agents learned to stand still there), one seed, QUICK_STEPS steps of
+  2,000 per epoch, (128, 128) networks, cost limit QUICK_COST_LIMIT, all six sigmas on 10 scenarios, 100
+  stabilisation observations: 105 cells.
 - workstation: all ten agents x 2 synthetic sets (1,000 / 200), two seeds, 1 M steps of 20,000 per epoch,
   [512, 256, 128], 2 environments per run, 100 robustness scenarios: one night on 16 cores (`--plan --cpus 16`).
 - paper: the study's protocol, 3.84 M steps, 4 seeds, 5,000 / 1,000 scenarios, [512, 256, 128],

@@ -127,3 +127,29 @@ def test_matrix_cells_cover_the_study():
     pos = {c.cell_id: i for i, c in enumerate(cells)}
     assert all(pos[d] < pos[c.cell_id] for c in cells for d in c.deps)
     assert {c.params["count"] for c in evals if c.params["sigma"] > 0} == {500}
+
+
+def test_evaluation_only_dataset_trains_nothing_and_is_driven_by_the_expert_and_every_agent():
+    quick = PRESETS["quick"]
+    assert [d.trained for d in quick.datasets] == [True, False]
+    cells = matrix_cells(quick)
+    train = [c for c in cells if c.kind == "train"]
+    assert len(train) == 10 and {c.params["dataset"] for c in train} == {"womd"}
+    on_nuplan = [c for c in cells if c.kind == "eval" and c.params["dataset"] == "nuplan"]
+    assert len(on_nuplan) == 1 + 10  # the Expert and every WOMD-trained agent, zero-shot
+    assert {c.params["count"] for c in on_nuplan} == {20}
+
+
+def test_first_dataset_must_be_trained_and_trained_sets_keep_their_hash():
+    import dataclasses
+
+    from srpl_sumo.harness.spec import MatrixSpec
+
+    smoke = PRESETS["smoke"]
+    womd, nuplan = smoke.datasets
+    with pytest.raises(ValueError, match="datasets"):
+        dataclasses.replace(smoke, datasets=(dataclasses.replace(womd, trained=False), nuplan))
+    assert smoke.spec_hash() == "3df475d6ff"  # as before `trained` existed: earlier run directories still match
+    evaluated = dataclasses.replace(smoke, datasets=(womd, dataclasses.replace(nuplan, trained=False)))
+    assert evaluated.spec_hash() != smoke.spec_hash()
+    assert MatrixSpec.from_dict(evaluated.to_dict()) == evaluated

@@ -120,3 +120,29 @@ def test_ray_backend_gives_the_same_tables(reference, tmp_path):
     assert res.ok, res.failed
     assert json.loads((out / "run.json").read_text())["backend"] == "ray"
     assert _tables(out) == _tables(reference)
+
+
+def test_an_evaluation_only_dataset_reports_zero_shot_transfer_only(reference, tmp_path):
+    """The smoke run's cells with NuPlan marked evaluation-only: Table I keeps the WOMD block, Table II only WOMD
+    -> NuPlan (with the Expert there), and no NuPlan training curve is drawn."""
+    import dataclasses
+    import shutil
+
+    from srpl_sumo.harness.report_builder import build_report
+
+    womd, nuplan = SPEC.datasets
+    spec = dataclasses.replace(SPEC, datasets=(womd, dataclasses.replace(nuplan, trained=False)))
+    run = tmp_path / "run"
+    shutil.copytree(reference / "cells", run / "cells")
+    build_report(spec, run)
+    table_i = pd.read_csv(run / "tables" / "table_i_in_distribution.csv")
+    table_ii = pd.read_csv(run / "tables" / "table_ii_cross_dataset.csv")
+    assert set(table_i.iloc[:, 0]) == {"WOMD"} and set(table_ii.iloc[:, 0]) == {"WOMD -> NuPlan"}
+    assert table_ii[table_ii.column == "Expert"]["mean"].notna().all()
+    assert not (run / "plots" / "training_nuplan.png").exists() and (run / "plots" / "training_womd.png").exists()
+    index = (run / "index.md").read_text()
+    assert "agents' validation SR (Table I, 2 agent x dataset cells)" in index
+    assert "evaluated only (no agent trains on it" in index
+    episodes = pd.read_csv(run / "tables" / "episodes.csv")
+    assert set(episodes[episodes.agent == "Expert"]["eval_dataset"]) == {"womd", "nuplan"}
+    assert set(episodes[episodes.agent != "Expert"]["train_dataset"]) == {"womd"}
