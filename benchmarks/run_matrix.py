@@ -1,7 +1,7 @@
 """The study's experiment matrix: train, evaluate, test and report (python benchmarks/run_matrix.py -h).
 
-With no arguments it runs the `quick` preset (both synthetic flavours as WOMD-like and NuPlan-like sets,
-all ten agents, one seed) and writes reports/quick/. Rerunning the same command resumes: finished cells
+With no arguments it runs the `quick` preset (all ten agents trained on a synthetic WOMD-like set and evaluated
+on it and, zero-shot, on a NuPlan-like one; one seed) and writes reports/quick/. Rerunning the same command resumes: finished cells
 are skipped, unfinished training runs continue from their checkpoints.
 """
 
