@@ -243,7 +243,10 @@ def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd
                 df = pd.read_csv(path)
                 per_seed.append(df[["epoch", "env_steps"] + [c for c in cols if c in df]])
         if per_seed:
-            mean = pd.concat(per_seed).groupby("epoch").mean().reset_index()
+            both = pd.concat(per_seed).groupby("epoch")
+            mean = both.mean().reset_index()
+            if "s2c/target_auroc" in mean:  # older runs did not log it: say how many seeds these columns average
+                mean["auroc_seeds"] = both["s2c/target_auroc"].count().to_numpy()
             mean.insert(0, "agent", agent.label)
             frames.append(mean)
     if not frames:
@@ -262,7 +265,9 @@ def calibration_summary(calib: pd.DataFrame) -> str:
     for agent, df in calib.groupby("agent", sort=False):
         df = df.dropna(subset=["target_auroc", "target_skill"])
         if len(df):
-            lines.append(f"{agent}: target AUROC {df['target_auroc'].min():.3f}-{df['target_auroc'].max():.3f} "
+            seeds = int(df["auroc_seeds"].min()) if "auroc_seeds" in df else 0
+            lines.append(f"{agent} ({seeds} seed{'s' if seeds != 1 else ''} logged these): target AUROC "
+                         f"{df['target_auroc'].min():.3f}-{df['target_auroc'].max():.3f} "
                          f"(above 0.5 in {int((df['target_auroc'] > 0.5).sum())}/{len(df)} epochs), skill "
                          f"{df['target_skill'].min():+.3f} to {df['target_skill'].max():+.3f} (above 0 in "
                          f"{int((df['target_skill'] > 0).sum())}/{len(df)}); violation ahead in "
@@ -275,8 +280,11 @@ def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.Da
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     from srpl_sumo.report.plots import save_figure
+
+    thousands = FuncFormatter(lambda x, _pos: f"{x / 1000:.0f}k")
 
     panels = (("charts/episode_success", "training SR"), ("costs/episode_cost", "episode cost"),
               ("charts/episode_return", "episode return"))
@@ -292,6 +300,7 @@ def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.Da
                 ax.plot(mean.index, mean[col].rolling(3, min_periods=1).mean(), label=agent.label)
                 ax.set_title(name)
                 ax.set_xlabel("environment steps")
+                ax.xaxis.set_major_formatter(thousands)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     paths = save_figure(fig, out / "curves")
@@ -315,6 +324,7 @@ def plot_all(agents: list[Agent], seeds: list[int], run_dirs: dict, calib: pd.Da
         axes[0, 1].set_title("S2C held-out ECE")
         for ax in axes[0]:
             ax.set_xlabel("environment steps")
+            ax.xaxis.set_major_formatter(thousands)
             ax.legend(fontsize=6)
         fig.tight_layout()
         paths += save_figure(fig, out / "s2c_calibration")
