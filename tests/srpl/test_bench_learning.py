@@ -39,3 +39,26 @@ def test_other_ego_split_holds_unseen_drives_of_the_training_maps(shared_scenari
         assert s.track(s.ego_id).path_length_m() > 10.0
     four = bl.other_ego_scenes(paths, 4)
     assert len(four) > len(two) and {s.scenario_id for s in two} <= {s.scenario_id for s in four}
+
+
+def test_s2c_calibration_averages_seeds_and_says_how_many_logged_auroc(tmp_path):
+    import pandas as pd
+
+    agent = bl.parse_agent("s-ppo_lag")
+    run_dirs = {}
+    for seed, auroc in ((0, None), (1, [0.8, 0.9])):  # seed 0 ran before the AUROC column existed
+        run = tmp_path / f"seed{seed}"
+        run.mkdir()
+        cols = {"epoch": [1, 2], "env_steps": [100, 200], "s2c/target_accuracy": [0.5 + seed / 10, 0.6],
+                "s2c/majority_accuracy": [0.55, 0.55]}
+        if auroc is not None:
+            cols.update({"s2c/target_auroc": auroc, "s2c/auroc": auroc, "s2c/target_skill": [0.1, -0.1],
+                         "s2c/skill": [0.1, 0.2], "s2c/near_share": [0.2, 0.1]})
+        pd.DataFrame(cols).to_csv(run / "progress.csv", index=False)
+        run_dirs[(agent.slug, seed)] = run
+    calib = bl.s2c_calibration([agent], [0, 1], run_dirs)
+    assert calib["target_accuracy"].round(3).tolist() == [0.55, 0.6]  # the mean of both seeds
+    assert calib["target_auroc"].tolist() == [0.8, 0.9] and calib["auroc_seeds"].tolist() == [1, 1]
+    summary = bl.calibration_summary(calib)
+    assert "(1 seed logged these)" in summary and "above 0.5 in 2/2 epochs" in summary
+    assert "(above 0 in 1/2)" in summary
