@@ -45,10 +45,12 @@ VARIANTS: dict[str, dict] = {
     "fifo": {"buffer": "fifo"},
     "raw_input": {"s2c_input": "raw"},
     "legacy": {"buffer": "fifo", "p_input": "raw", "s2c_input": "raw"},
+    "target1": {"target_update_period": 1},
 }
 """S2CConfig changes per named variant. raw_p = SRPL as the study describes it ([s, p], whole history);
 fifo = the 100k-state window; raw_input = S2C reads the raw observation; legacy = all three (this project's
-SRPL before issue 17, with the first target copy on the first trained round)."""
+SRPL before issue 17, with the first target copy on the first trained round); target1 = the target copied
+after every trained round (no lag behind the online model)."""
 ABLATION = ("raw_p", "fifo", "raw_input")
 METRICS = {"SR": "success", "OOR": "out_of_road", "Cost": "cost", "RC": "route_completion"}
 
