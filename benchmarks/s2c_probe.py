@@ -23,19 +23,15 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from srpl_sumo.algos.core.normalize import RunningNormalizer
-from srpl_sumo.algos.core.trainer import load_checkpoint
+from srpl_sumo.algos import load_policy
 from srpl_sumo.srpl import SRPLAugmenter, top1_accuracy, violation_auroc
 
 
 def load_augmenter(path: Path) -> SRPLAugmenter:
-    state = load_checkpoint(path)
-    if "augmenter" not in state or state["augmenter"] is None:
+    """The checkpoint's S2C with its buffers and the normaliser it reads through (as `load_policy` builds it)."""
+    aug = load_policy(path).augmenter
+    if aug is None:
         raise SystemExit(f"{path}: augmenter: not an SRPL checkpoint")
-    aug = SRPLAugmenter.from_state_dict(state["augmenter"])
-    norm = RunningNormalizer(int(state["obs_dim"]))
-    norm.load_state_dict(state["normalizer"])
-    aug.attach_normalizer(norm)
     return aug
 
 

@@ -105,7 +105,9 @@ def _block(run: _Run, train_ds: str, eval_ds: str, title: str, all_episodes: lis
     """One block of Table I/II: agents trained on `train_ds`, evaluated on `eval_ds` (and the Expert there)."""
     n_val = run.spec.dataset(eval_ds).val_count
     expert = run.episodes(ids.expert_eval_id(eval_ds, n_val))
-    if expert is not None and train_ds == eval_ds:  # once per evaluation set
+    collected = any(df["agent"].iloc[0] == "Expert" and df["eval_dataset"].iloc[0] == eval_ds
+                    for df in all_episodes if len(df))
+    if expert is not None and not collected:  # once per evaluation set: its first block (Table I's, if trained)
         all_episodes.append(expert.assign(agent="Expert", algo="expert", srpl=False, seed=-1, train_dataset="",
                                           eval_dataset=eval_ds, sigma=0.0))
     frames = {}
@@ -130,10 +132,6 @@ def _main_tables(run: _Run, written: dict[str, Any]) -> list[pd.DataFrame]:
     if spec.cross_dataset and len(keys) > 1:
         table_ii = [_block(run, train_ds, eval_ds, f"{titles[train_ds]} -> {titles[eval_ds]}", all_episodes)
                     for eval_ds in keys for train_ds in trained if train_ds != eval_ds]
-        for k in keys:  # an evaluation-only set's Expert episodes, which no Table I block collects
-            if k not in trained and (expert := run.episodes(ids.expert_eval_id(k, spec.dataset(k).val_count))) is not None:
-                all_episodes.append(expert.assign(agent="Expert", algo="expert", srpl=False, seed=-1,
-                                                  train_dataset="", eval_dataset=k, sigma=0.0))
     n_val = spec.datasets[0].val_count if len({d.val_count for d in spec.datasets}) == 1 else None
     written["table_i"] = write_table_i(table_i, spec.algos, run.tables_dir, n_val)
     wilcoxon_tables = {"Table I": table_i}
