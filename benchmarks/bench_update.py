@@ -6,6 +6,8 @@ Rows, each against a baseline measured in the same run (median of repeats, CPU, 
 observation 156):
 - one Adam step on a critic, torch's fused kernel (`core.networks.adam`) vs the reference loop;
 - one PPO minibatch of 64 (reward-critic, cost-critic and actor steps), fused vs reference Adam;
+- one critic step on a minibatch of 64 as the learner takes it (the critic_norm penalty's gradient added by
+  hand) vs OmniSafe's formulation (the penalty backpropagated through autograd);
 - the learner's work per env step inside `collect_segment` on an env that costs nothing, against the
   three frozen numpy networks evaluated per step (what acting plus per-step critics would cost) and the
   actor alone (what acting needs);
@@ -97,6 +99,29 @@ def minibatch_ms(fused: bool, repeats: int) -> float:
     return _median_ms(step, 40, repeats)
 
 
+def critic_step_ms(direct: bool, repeats: int) -> float:
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.trainer import make_learner
+
+    torch.manual_seed(0)
+    learner = make_learner(TrainConfig(algo="ppo_lag"), OBS_DIM, ACT_DIM)
+    critic, opt, coef = learner.reward_critic, learner.reward_critic_optimizer, learner.critic_norm_coef
+    g = torch.Generator().manual_seed(0)
+    obs, target = torch.rand(MINIBATCH, OBS_DIM, generator=g), torch.randn(MINIBATCH, generator=g)
+
+    def autograd_penalty() -> None:  # OmniSafe: loss += coef * sum(theta^2), then backward
+        opt.zero_grad()
+        loss = torch.nn.functional.mse_loss(critic(obs), target)
+        loss = loss + coef * sum(p.pow(2).sum() for p in critic.parameters())
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(critic.parameters(), learner.max_grad_norm)
+        opt.step()
+        float(loss.detach())
+
+    fn = (lambda: learner._critic_step(critic, opt, obs, target)) if direct else autograd_penalty
+    return _median_ms(fn, 100, repeats)
+
+
 def minibatch_gflop(batch: int = MINIBATCH) -> float:
     """FLOPs of one PPO minibatch from the layer shapes: per Linear, 2*B*in*out forward, as much again for
     the weight gradient and for the input gradient (none for the first layer: the observation needs none),
@@ -183,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
     fused, ref = minibatch_ms(True, args.repeats), minibatch_ms(False, args.repeats)
     print(f"| PPO minibatch of {MINIBATCH}, three networks, fused Adam | {fused:.2f} ms | {ref:.2f} ms "
           f"| reference Adam | {fused / ref:.2f} |")
+    direct, autograd = critic_step_ms(True, args.repeats), critic_step_ms(False, args.repeats)
+    print(f"| critic step, minibatch of {MINIBATCH}, penalty gradient added directly | {direct:.2f} ms "
+          f"| {autograd:.2f} ms | penalty through autograd (OmniSafe) | {direct / autograd:.2f} |")
     r = rollout_us(args.repeats)
     print(f"| collect_segment, learner's work per env step | {r['segment']:.0f} us | {r['three_nets']:.0f} us "
           f"| actor + both critics per step | {r['segment'] / r['three_nets']:.2f} |")

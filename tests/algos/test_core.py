@@ -317,3 +317,36 @@ def test_collect_segment_names_a_missing_cost():
 
     with pytest.raises(ValueError, match=r"toy: info\['cost'\] missing or not a number at segment step 0"):
         collect_segment(NoCost(ToyHazardEnv()), _job(_toy_policy(), 5))
+
+
+def test_critic_step_penalty_gradient_matches_autograd_of_the_penalised_loss():
+    """The critic step adds 2 * coef * theta to the MSE gradient by hand; OmniSafe backpropagates
+    MSE + coef * sum(theta^2). Same steps and same reported losses, up to float rounding."""
+    from srpl_sumo.algos import TrainConfig
+    from srpl_sumo.algos.core.networks import Critic, adam
+    from srpl_sumo.algos.core.trainer import make_learner
+
+    torch.manual_seed(0)
+    learner = make_learner(TrainConfig(algo="ppo_lag", hidden_sizes=(32, 16), critic_norm_coef=0.05), 7, 2)
+    critic = learner.reward_critic
+    reference = Critic(7, (32, 16))
+    reference.load_state_dict(critic.state_dict())
+    opt_ref = adam(reference.parameters(), 1e-3)
+    opt = adam(critic.parameters(), 1e-3)
+    g = torch.Generator().manual_seed(1)
+    for _ in range(20):
+        obs, target = torch.randn(16, 7, generator=g), 10 * torch.randn(16, generator=g)
+        loss = learner._critic_step(critic, opt, obs, target)
+        opt_ref.zero_grad()
+        ref_loss = nn_mse(reference(obs), target) + 0.05 * sum(p.pow(2).sum() for p in reference.parameters())
+        ref_loss.backward()
+        torch.nn.utils.clip_grad_norm_(reference.parameters(), learner.max_grad_norm)
+        opt_ref.step()
+        assert loss == pytest.approx(float(ref_loss), rel=1e-5)
+    for p, q in zip(critic.parameters(), reference.parameters(), strict=True):
+        torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
+    assert not torch.equal(critic.net[0].weight, Critic(7, (32, 16)).net[0].weight)  # it did train
+
+
+def nn_mse(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    return torch.nn.functional.mse_loss(pred, target)

@@ -84,14 +84,23 @@ class Learner:
     # --- shared pieces ----------------------------------------------------------------------------------
     def _critic_step(self, critic: nn.Module, optimizer: torch.optim.Optimizer, obs: torch.Tensor,
                      target: torch.Tensor) -> float:
-        """MSE + critic_norm_coef * sum(theta^2), grad-norm clipped."""
+        """MSE + critic_norm_coef * sum(theta^2), grad-norm clipped.
+
+        The penalty's gradient, 2 * coef * theta, is added to the MSE's gradient directly instead of through
+        autograd (one fused op instead of a pow, a sum and their backward per parameter); the gradient, and
+        the loss reported, are the same up to float rounding."""
         optimizer.zero_grad()
-        loss = nn.functional.mse_loss(critic(obs), target)
-        loss = loss + self.critic_norm_coef * sum(p.pow(2).sum() for p in critic.parameters())
-        loss.backward()
-        nn.utils.clip_grad_norm_(critic.parameters(), self.max_grad_norm)
+        mse = nn.functional.mse_loss(critic(obs), target)
+        mse.backward()
+        params = [p for p in critic.parameters() if p.grad is not None]
+        grads = [p.grad for p in params]
+        with torch.no_grad():
+            penalty = torch.stack(torch._foreach_norm(params)).square().sum() if params else mse.new_zeros(())
+            if self.critic_norm_coef:
+                torch._foreach_add_(grads, params, alpha=2.0 * self.critic_norm_coef)
+        nn.utils.clip_grad_norm_(params, self.max_grad_norm)
         optimizer.step()
-        return float(loss.detach())
+        return float(mse.detach()) + self.critic_norm_coef * float(penalty)
 
     def critic_step(self, obs: torch.Tensor, target_r: torch.Tensor, target_c: torch.Tensor) -> tuple[float, float]:
         loss_r = self._critic_step(self.reward_critic, self.reward_critic_optimizer, obs, target_r)
