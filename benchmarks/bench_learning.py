@@ -259,21 +259,32 @@ def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd
 
 
 def calibration_summary(calib: pd.DataFrame) -> str:
-    """One line per SRPL agent on the label-frequency-free measures: the range of the target's AUROC and skill over
-    the epochs that logged them, and how many epochs clear chance (AUROC > 0.5, skill > 0)."""
-    if "target_auroc" not in calib:
+    """One line per SRPL agent: in how many epochs the target's top-1 accuracy beats always guessing the majority
+    bin (and the median margin, and the ECE range); then, where logged, the label-frequency-free measures: the
+    range of the target's AUROC and skill and how many epochs clear chance (AUROC > 0.5, skill > 0)."""
+    if "target_accuracy" not in calib:
         return ""
     lines = []
     for agent, df in calib.groupby("agent", sort=False):
-        df = df.dropna(subset=["target_auroc", "target_skill"])
-        if len(df):
-            seeds = int(df["auroc_seeds"].min()) if "auroc_seeds" in df else 0
-            lines.append(f"{agent} ({seeds} seed{'s' if seeds != 1 else ''} logged these): target AUROC "
-                         f"{df['target_auroc'].min():.3f}-{df['target_auroc'].max():.3f} "
-                         f"(above 0.5 in {int((df['target_auroc'] > 0.5).sum())}/{len(df)} epochs), skill "
-                         f"{df['target_skill'].min():+.3f} to {df['target_skill'].max():+.3f} (above 0 in "
-                         f"{int((df['target_skill'] > 0).sum())}/{len(df)}); violation ahead in "
-                         f"{df['near_share'].min():.1%}-{df['near_share'].max():.1%} of held-out states")
+        acc = df.dropna(subset=["target_accuracy", "majority_accuracy"])
+        if not len(acc):
+            continue
+        margin = acc["target_accuracy"] - acc["majority_accuracy"]
+        line = (f"{agent}: target accuracy above the majority bin in {int((margin > 0).sum())}/{len(acc)} epochs "
+                f"(median margin {margin.median():+.3f}")
+        if "target_ece" in acc:
+            line += f", ECE {acc['target_ece'].min():.3f}-{acc['target_ece'].max():.3f}"
+        line += ")"
+        logged = df.dropna(subset=["target_auroc", "target_skill"]) if "target_auroc" in df else df.iloc[:0]
+        if len(logged):
+            seeds = int(logged["auroc_seeds"].min()) if "auroc_seeds" in logged else 0
+            line += (f"; {seeds} seed{'s' if seeds != 1 else ''} logged these: target AUROC "
+                     f"{logged['target_auroc'].min():.3f}-{logged['target_auroc'].max():.3f} "
+                     f"(above 0.5 in {int((logged['target_auroc'] > 0.5).sum())}/{len(logged)} epochs), skill "
+                     f"{logged['target_skill'].min():+.3f} to {logged['target_skill'].max():+.3f} (above 0 in "
+                     f"{int((logged['target_skill'] > 0).sum())}/{len(logged)}); violation ahead in "
+                     f"{logged['near_share'].min():.1%}-{logged['near_share'].max():.1%} of held-out states")
+        lines.append(line)
     return "".join(f"\n\n{line}" for line in lines)
 
 
@@ -389,12 +400,8 @@ def main(argv: list[str] | None = None) -> int:
                               + markdown(wil))
     calib = s2c_calibration(agents, args.seeds, run_dirs)
     if len(calib):
-        above = (calib["target_accuracy"] > calib["majority_accuracy"]).groupby(calib["agent"]).agg(["sum", "count"])
         report.append("## S2C held-out calibration per epoch (target = the model the policy sees)\n\n"
-                      + markdown(calib, ".3f")
-                      + "\n\nepochs with target accuracy above the majority bin: "
-                      + ", ".join(f"{a}: {int(r['sum'])}/{int(r['count'])}" for a, r in above.iterrows())
-                      + calibration_summary(calib))
+                      + markdown(calib, ".3f") + calibration_summary(calib))
     text = "\n\n".join(report) + "\n"
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "report.md", text)

@@ -60,5 +60,6 @@ def test_s2c_calibration_averages_seeds_and_says_how_many_logged_auroc(tmp_path)
     assert calib["target_accuracy"].round(3).tolist() == [0.55, 0.6]  # the mean of both seeds
     assert calib["target_auroc"].tolist() == [0.8, 0.9] and calib["auroc_seeds"].tolist() == [1, 1]
     summary = bl.calibration_summary(calib)
-    assert "(1 seed logged these)" in summary and "above 0.5 in 2/2 epochs" in summary
+    assert "1 seed logged these" in summary and "above 0.5 in 2/2 epochs" in summary
     assert "(above 0 in 1/2)" in summary
+    assert "target accuracy above the majority bin in 1/2 epochs (median margin +0.025" in summary  # 0.55, 0.6 vs 0.55
