@@ -14,6 +14,8 @@ observation 156):
 - a whole PPOLag update (`--update-samples` samples, a fixed number of passes) with the critics' steps on
   their own threads beside the actor's (update_threads 2, single-threaded ops) against the sequential update
   on one thread and on two intra-op threads; the threaded one must give the same weights as one thread;
+- the same minibatch's bare GEMMs (the products `minibatch_gflop` counts, as `torch.mm` on plain tensors: no
+  autograd, activations, loss or optimiser) against the whole fused minibatch: the floor for batches of 64;
 - the roofline: the floating-point work of one PPO minibatch (forward and backward of the three networks,
   counted from the layer shapes) over its measured time, against the best rate torch's GEMM reaches on this
   machine (a 1024^3 product, all cores), and the lower bound that rate puts on an epoch's update.
@@ -135,6 +137,28 @@ def minibatch_gflop(batch: int = MINIBATCH) -> float:
     return flops / 1e9
 
 
+def bare_gemms_ms(repeats: int, batch: int = MINIBATCH) -> float:
+    """Milliseconds of the products `minibatch_gflop` counts, alone: per network and Linear, the forward
+    product, the weight-gradient product and (past the first layer) the input-gradient product."""
+    g = torch.Generator().manual_seed(0)
+    sizes = (OBS_DIM,) + HIDDEN
+    nets = [[torch.rand(i, o, generator=g) for i, o in itertools.pairwise(sizes + (out,))] for out in (ACT_DIM, 1, 1)]
+    x = torch.rand(batch, OBS_DIM, generator=g)
+
+    def products() -> None:
+        for weights in nets:
+            acts = [x]
+            for w in weights:
+                acts.append(acts[-1] @ w)
+            grad = torch.ones_like(acts[-1])
+            for k in range(len(weights) - 1, -1, -1):
+                acts[k].t() @ grad
+                if k > 0:
+                    grad = grad @ weights[k].t()
+
+    return _median_ms(products, 40, repeats)
+
+
 def gemm_peak_gflops(repeats: int) -> float:
     """GFLOP/s of a 1024 x 1024 x 1024 float32 product on torch's current thread count (the best case)."""
     a, b = torch.rand(1024, 1024), torch.rand(1024, 1024)
@@ -216,6 +240,9 @@ def main(argv: list[str] | None = None) -> int:
           f"| actor + both critics per step | {r['segment'] / r['three_nets']:.2f} |")
     print(f"| frozen numpy actor, one observation | {r['actor']:.0f} us | {r['three_nets']:.0f} us "
           f"| actor + both critics | {r['actor'] / r['three_nets']:.2f} |")
+    bare = bare_gemms_ms(args.repeats)
+    print(f"| PPO minibatch of {MINIBATCH}, bare GEMMs only (torch.mm, no autograd, loss or optimiser) | {bare:.2f} ms "
+          f"| {fused:.2f} ms | the whole fused minibatch | {bare / fused:.2f} |")
     gflop = minibatch_gflop()
     rate = gflop / (fused / 1e3)
     cores = os.cpu_count() or 1

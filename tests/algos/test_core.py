@@ -331,6 +331,7 @@ def test_critic_step_penalty_gradient_matches_autograd_of_the_penalised_loss():
     critic = learner.reward_critic
     reference = Critic(7, (32, 16))
     reference.load_state_dict(critic.state_dict())
+    initial = critic.net[0].weight.detach().clone()
     opt_ref = adam(reference.parameters(), 1e-3)
     opt = adam(critic.parameters(), 1e-3)
     g = torch.Generator().manual_seed(1)
@@ -338,15 +339,11 @@ def test_critic_step_penalty_gradient_matches_autograd_of_the_penalised_loss():
         obs, target = torch.randn(16, 7, generator=g), 10 * torch.randn(16, generator=g)
         loss = learner._critic_step(critic, opt, obs, target)
         opt_ref.zero_grad()
-        ref_loss = nn_mse(reference(obs), target) + 0.05 * sum(p.pow(2).sum() for p in reference.parameters())
+        ref_loss = torch.nn.functional.mse_loss(reference(obs), target) + 0.05 * sum(p.pow(2).sum() for p in reference.parameters())
         ref_loss.backward()
         torch.nn.utils.clip_grad_norm_(reference.parameters(), learner.max_grad_norm)
         opt_ref.step()
         assert loss == pytest.approx(float(ref_loss), rel=1e-5)
     for p, q in zip(critic.parameters(), reference.parameters(), strict=True):
         torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
-    assert not torch.equal(critic.net[0].weight, Critic(7, (32, 16)).net[0].weight)  # it did train
-
-
-def nn_mse(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    return torch.nn.functional.mse_loss(pred, target)
+    assert not torch.equal(critic.net[0].weight, initial)  # it did train

@@ -92,12 +92,11 @@ class Learner:
         optimizer.zero_grad()
         mse = nn.functional.mse_loss(critic(obs), target)
         mse.backward()
-        params = [p for p in critic.parameters() if p.grad is not None]
-        grads = [p.grad for p in params]
+        params = list(critic.parameters())
         with torch.no_grad():
-            penalty = torch.stack(torch._foreach_norm(params)).square().sum() if params else mse.new_zeros(())
+            penalty = torch.stack(torch._foreach_norm(params)).square().sum()
             if self.critic_norm_coef:
-                torch._foreach_add_(grads, params, alpha=2.0 * self.critic_norm_coef)
+                torch._foreach_add_([p.grad for p in params], params, alpha=2.0 * self.critic_norm_coef)
         nn.utils.clip_grad_norm_(params, self.max_grad_norm)
         optimizer.step()
         return float(mse.detach()) + self.critic_norm_coef * float(penalty)
