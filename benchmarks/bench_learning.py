@@ -46,11 +46,15 @@ VARIANTS: dict[str, dict] = {
     "raw_input": {"s2c_input": "raw"},
     "legacy": {"buffer": "fifo", "p_input": "raw", "s2c_input": "raw"},
     "target1": {"target_update_period": 1},
+    "recent": {"bin_weights": "recent"},
+    "recent_target1": {"bin_weights": "recent", "target_update_period": 1},
 }
 """S2CConfig changes per named variant. raw_p = SRPL as the study describes it ([s, p], whole history);
 fifo = the 100k-state window; raw_input = S2C reads the raw observation; legacy = all three (this project's
 SRPL before issue 17, with the first target copy on the first trained round); target1 = the target copied
-after every trained round (no lag behind the online model)."""
+after every trained round (no lag behind the online model); recent = the history's states with the label mix
+of the newest ~100k (`bin_weights="recent"`: the training labels follow the current policy, as the held-out
+ones do); recent_target1 = both."""
 ABLATION = ("raw_p", "fifo", "raw_input")
 METRICS = {"SR": "success", "OOR": "out_of_road", "Cost": "cost", "RC": "route_completion"}
 
@@ -235,7 +239,8 @@ def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd
     them)."""
     cols = ["s2c/target_accuracy", "s2c/accuracy", "s2c/majority_accuracy", "s2c/target_ece", "s2c/ece",
             "s2c/target_auroc", "s2c/auroc", "s2c/target_skill", "s2c/skill", "s2c/near_share",
-            "s2c/target_loss", "s2c/loss", "s2c/prior_loss"]
+            "s2c/target_loss", "s2c/loss", "s2c/prior_loss", "s2c/target_margin_p", "s2c/margin_p",
+            "s2c/heldout_episodes"]
     frames = []
     for agent in (a for a in agents if a.srpl):
         per_seed = []
@@ -243,7 +248,11 @@ def s2c_calibration(agents: list[Agent], seeds: list[int], run_dirs: dict) -> pd
             path = run_dirs[(agent.slug, s)] / "progress.csv"
             if path.exists():
                 df = pd.read_csv(path)
-                per_seed.append(df[["epoch", "env_steps"] + [c for c in cols if c in df]])
+                df = df[["epoch", "env_steps"] + [c for c in cols if c in df]]
+                if "s2c/target_margin_p" in df:  # 1 where this seed's target beats the majority bin at p < 0.05
+                    p_val = df["s2c/target_margin_p"]
+                    df = df.assign(**{"s2c/target_significant": (p_val < 0.05).astype(float).where(p_val.notna())})
+                per_seed.append(df)
         if per_seed:
             both = pd.concat(per_seed).groupby("epoch")
             mean = both.mean().reset_index()
@@ -275,6 +284,10 @@ def calibration_summary(calib: pd.DataFrame) -> str:
         if "target_ece" in acc:
             line += f", ECE {acc['target_ece'].min():.3f}-{acc['target_ece'].max():.3f}"
         line += ")"
+        if "target_significant" in acc and acc["target_significant"].notna().any():
+            sig = acc.dropna(subset=["target_significant"])
+            line += (f"; significantly above it (one-sided Wilcoxon over held-out episodes, p < 0.05, every seed) "
+                     f"in {int((sig['target_significant'] == 1).sum())}/{len(sig)} epochs")
         logged = df.dropna(subset=["target_auroc", "target_skill"]) if "target_auroc" in df else df.iloc[:0]
         if len(logged):
             seeds = int(logged["auroc_seeds"].min()) if "auroc_seeds" in logged else 0

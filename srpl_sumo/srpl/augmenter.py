@@ -13,7 +13,7 @@ import torch
 
 from .buffer import HistoryBuffer, LabelBuffer
 from .config import S2CConfig
-from .diagnostics import expected_calibration_error, top1_accuracy, violation_auroc
+from .diagnostics import expected_calibration_error, majority_margin_p, top1_accuracy, violation_auroc
 from .labels import steps_to_cost_labels
 from .model import S2CModel, TargetProbs, numpy_features, scale_log_probs
 
@@ -65,7 +65,7 @@ class SRPLAugmenter:
         cfg = self.config
         if cfg.buffer == "history":
             self.buffer: HistoryBuffer | LabelBuffer = HistoryBuffer(cfg.bin_capacity, self.obs_dim, cfg.n_bins,
-                                                                     self.seed)
+                                                                     self.seed, cfg.bin_weights, cfg.recent_window)
         else:
             self.buffer = LabelBuffer(cfg.buffer_size, self.obs_dim)
         self.heldout = LabelBuffer(cfg.heldout_size, self.obs_dim)
@@ -154,7 +154,7 @@ class SRPLAugmenter:
         if obs.shape[0] == 0:
             return
         if self.episodes_added % cfg.heldout_every == 0:
-            self.heldout.add(obs, bins)
+            self.heldout.add(obs, bins, self.episodes_added)
         else:
             self.buffer.add(obs, bins)
 
@@ -215,18 +215,23 @@ class SRPLAugmenter:
         - `accuracy`: top-1; `majority_accuracy`: always guessing the most frequent held-out bin.
         - `auroc`: `violation_auroc`, how well P(violation within the horizon) ranks states with a violation ahead
           above the others (0.5: no better than chance); `near_share`: the share of such states.
-        - `ece`: top-label expected calibration error."""
-        keys = ("loss", "accuracy", "ece", "auroc", "skill", "target_loss", "target_accuracy", "target_ece",
-                "target_auroc", "target_skill", "majority_accuracy", "prior_loss", "near_share")
+        - `ece`: top-label expected calibration error.
+        - `margin_p`: `majority_margin_p`, one-sided p-value of accuracy > majority, paired by held-out episode
+          (`heldout_episodes` of them; NaN for states restored from before episode ids were kept)."""
+        keys = ("loss", "accuracy", "ece", "auroc", "skill", "margin_p", "target_loss", "target_accuracy",
+                "target_ece", "target_auroc", "target_skill", "target_margin_p", "majority_accuracy", "prior_loss",
+                "near_share", "heldout_episodes")
         if len(self.heldout) == 0:
             return {k: float("nan") for k in keys}
         raw, bins = self.heldout.arrays()
+        groups = self.heldout.groups()
         obs = self.s2c_inputs(raw)
         counts = np.bincount(bins, minlength=self.extra_dim)
         freq = counts[counts > 0] / bins.size
         prior_loss = float(-np.sum(freq * np.log(freq)))
         out = {"majority_accuracy": float(counts.max() / bins.size), "prior_loss": prior_loss,
-               "near_share": float(np.mean(bins < self.extra_dim - 1))}
+               "near_share": float(np.mean(bins < self.extra_dim - 1)),
+               "heldout_episodes": float(np.unique(groups).size) if np.all(groups >= 0) else float("nan")}
         for prefix, model in (("", self.model), ("target_", self.target)):
             log_p = self._heldout_log_probs(model, obs)
             p = np.exp(log_p)
@@ -234,6 +239,7 @@ class SRPLAugmenter:
             out.update({f"{prefix}loss": loss, f"{prefix}accuracy": top1_accuracy(p, bins),
                         f"{prefix}ece": expected_calibration_error(p, bins),
                         f"{prefix}auroc": violation_auroc(p, bins),
+                        f"{prefix}margin_p": majority_margin_p(p, bins, groups),
                         f"{prefix}skill": 1.0 - loss / prior_loss if prior_loss > 0 else float("nan")})
         return {k: out[k] for k in keys}
 

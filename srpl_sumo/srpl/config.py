@@ -8,6 +8,7 @@ from ..utils import checks
 
 TRUNCATION_MODES = ("safe", "mask")
 BUFFER_KINDS = ("history", "fifo")
+BIN_WEIGHTS = ("history", "recent")
 P_INPUTS = ("log", "raw")
 S2C_INPUTS = ("normalized", "raw")
 
@@ -32,6 +33,13 @@ class S2CConfig:
     `HistoryBuffer`); "fifo" = the newest `buffer_size` states in float32 (this project's first scheme)."""
     bin_capacity: int = 20_000
     """States kept per bin by the "history" buffer; below it every state of the run is kept."""
+    bin_weights: str = "history"
+    """How the "history" buffer draws a minibatch's bins: "history" = by each bin's share of every state the run
+    produced (a buffer that kept them all); "recent" = by its share of the most recent states (label counts
+    decayed by exp(-1 / recent_window) per state), so the label mix follows the current policy while the states
+    inside each bin still come from the whole history."""
+    recent_window: int = 100_000
+    """Decay length, in labelled states, of the "recent" label counts (the "fifo" buffer's default span)."""
     buffer_size: int = 100_000
     """Capacity of the "fifo" buffer (oldest dropped first)."""
     updates_per_epoch: int = 100
@@ -56,7 +64,7 @@ class S2CConfig:
     """Capacity of the FIFO held-out buffer used for the loss/accuracy/ECE diagnostics."""
 
     def __post_init__(self) -> None:
-        checks.positive_int(self, "horizon", "bin_size", "batch_size", "buffer_size", "bin_capacity",
+        checks.positive_int(self, "horizon", "bin_size", "batch_size", "buffer_size", "bin_capacity", "recent_window",
                             "updates_per_epoch", "target_update_period", "min_buffer_size", "heldout_size")
         checks.require(self.bin_size <= self.horizon, "S2CConfig", "bin_size", f"must be <= horizon ({self.horizon})",
                        self.bin_size)
@@ -64,6 +72,7 @@ class S2CConfig:
         object.__setattr__(self, "hidden", checks.positive_ints(self, "hidden"))
         checks.positive_float(self, "lr")
         checks.one_of(self, "buffer", BUFFER_KINDS)
+        checks.one_of(self, "bin_weights", BIN_WEIGHTS)
         checks.one_of(self, "p_input", P_INPUTS)
         checks.one_of(self, "s2c_input", S2C_INPUTS)
         checks.one_of(self, "truncation", TRUNCATION_MODES)

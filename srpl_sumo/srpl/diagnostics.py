@@ -59,6 +59,30 @@ def violation_auroc(probs: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[near].sum() - n_near * (n_near + 1) / 2) / (n_near * n_far))
 
 
+def majority_margin_p(probs: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> float:
+    """One-sided p-value that the model's top-1 accuracy beats always guessing the majority bin, paired by group.
+
+    States of one episode are not independent, so the unit is the episode (`groups`): per episode, the model's
+    correct states minus the majority guess's, tested > 0 with the Wilcoxon signed-rank test over the episodes
+    where they differ. 1.0 when they differ nowhere; NaN without group ids (-1) or labels."""
+    from scipy.stats import wilcoxon
+
+    p, y = _check(probs, labels)
+    g = np.asarray(groups, dtype=np.int64)
+    if g.shape != y.shape:
+        raise ValueError(f"expected groups {y.shape}, got {g.shape}")
+    if y.size == 0 or np.any(g < 0):
+        return float("nan")
+    majority = np.bincount(y).argmax()
+    gain = (p.argmax(axis=1) == y).astype(np.int64) - (y == majority).astype(np.int64)
+    _, inverse = np.unique(g, return_inverse=True)
+    per_group = np.bincount(inverse, weights=gain)
+    per_group = per_group[per_group != 0]
+    if per_group.size == 0:
+        return 1.0
+    return float(wilcoxon(per_group, alternative="greater").pvalue)
+
+
 def plot_episode_prediction(probs: np.ndarray, true_bins: np.ndarray, path: str | Path, *, bin_size: int = 2,
                             costs: np.ndarray | None = None, title: str | None = None) -> tuple[Path, Path]:
     """Heat map of the predicted bin distribution over one episode's steps, with the true bin on top.

@@ -11,6 +11,7 @@ from srpl_sumo.srpl import (
     S2CConfig,
     SRPLAugmenter,
     expected_calibration_error,
+    majority_margin_p,
     plot_episode_prediction,
     steps_to_cost_labels,
     top1_accuracy,
@@ -281,3 +282,36 @@ def test_plot_episode_prediction_writes_png_and_pdf(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and pdf.read_bytes()[:5] == b"%PDF-"
     with pytest.raises(ValueError, match="true_bins"):
         plot_episode_prediction(probs, labels[:-1], tmp_path / "bad")
+
+
+def test_majority_margin_p_pairs_by_episode():
+    n_bins = 3
+    labels = np.array([2, 2, 0, 2, 0, 2] * 20)
+    groups = np.repeat(np.arange(20), 6)
+    sure = np.eye(n_bins)[labels]                          # always right: beats "always bin 2" in every episode
+    majority = np.eye(n_bins)[np.full(labels.size, 2)]     # the majority guess itself: no episode differs
+    assert majority_margin_p(sure, labels, groups) < 1e-3
+    assert majority_margin_p(majority, labels, groups) == 1.0
+    wrong = np.eye(n_bins)[np.where(labels == 2, 1, 0)]    # loses the majority's states everywhere
+    assert majority_margin_p(wrong, labels, groups) > 0.99
+    # one lucky episode among 20 is not "above the majority": the episode is the unit, not the state
+    lucky = majority.copy()
+    lucky[:6] = sure[:6]
+    assert majority_margin_p(lucky, labels, groups) > 0.05
+    assert np.isnan(majority_margin_p(sure, labels, np.full(labels.size, -1)))
+
+
+def test_evaluate_reports_the_episode_paired_margin_test():
+    cfg = S2CConfig(horizon=10, hidden=(32,), batch_size=64, updates_per_epoch=300, min_buffer_size=100,
+                    heldout_every=2)
+    aug = SRPLAugmenter(2, cfg, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(60):                                    # feature 0 = steps left to a crash at the end
+        t = int(rng.integers(20, 40))
+        left = np.arange(t - 1, -1, -1)
+        obs = np.stack([left / 10.0, rng.random(t)], 1).astype(np.float32)
+        aug.add_episode(obs, (left == 0).astype(float), truncated=False)
+    d = aug.update()
+    assert d["heldout_episodes"] == 30
+    assert d["accuracy"] > d["majority_accuracy"] and d["margin_p"] < 0.01, d
+    assert d["target_margin_p"] == pytest.approx(d["margin_p"])   # copied on this first trained round

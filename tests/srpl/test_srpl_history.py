@@ -81,3 +81,43 @@ def test_augmenter_history_resumes_with_its_checkpoint():
     da, db = a.update(), b.update()
     assert da == pytest.approx(db, nan_ok=True)
     assert da["buffer_seen"] > da["buffer_size"]   # the reservoirs are thinning the far bin
+
+
+def test_recent_bin_weights_follow_the_newest_labels_while_states_stay_historic():
+    rng = np.random.default_rng(0)
+    obs, bins = _episodes(rng, 300_000, near_first=60_000)   # 20 % near violations early, none in the last 240k
+    history = HistoryBuffer(20_000, 2, N_BINS, seed=0)
+    recent = HistoryBuffer(20_000, 2, N_BINS, seed=0, bin_weights="recent", recent_window=50_000)
+    for i in range(0, obs.shape[0], 150):
+        history.add(obs[i:i + 150], bins[i:i + 150])
+        recent.add(obs[i:i + 150], bins[i:i + 150])
+    _, hb = history.sample(20_000, np.random.default_rng(1))
+    _, rb = recent.sample(20_000, np.random.default_rng(1))
+    assert 0.18 < (hb < N_BINS - 1).mean() < 0.22           # whole run: 60k of 300k
+    assert (rb < N_BINS - 1).mean() < 0.02                  # last ~50k states: exp(-240k / 50k) of the weight
+    w = recent.bin_weights()
+    assert w.sum() == pytest.approx(1.0) and w[:-1].sum() == pytest.approx(
+        np.exp(-240_000 / 50_000) * (1 - np.exp(-60_000 / 50_000)) / (1 - np.exp(-300_000 / 50_000)), rel=0.02)
+    # the same reservoirs: every early near-violation state stays stored either way
+    assert len(recent) == len(history) and np.array_equal(recent.seen, history.seen)
+    b = HistoryBuffer(20_000, 2, N_BINS, seed=5, bin_weights="recent", recent_window=50_000)
+    b.load_state_dict(_roundtrip(recent.state_dict()))
+    assert np.array_equal(b.recent, recent.recent)
+    sa, sb = recent.sample(256, np.random.default_rng(4)), b.sample(256, np.random.default_rng(4))
+    assert np.array_equal(sa[0], sb[0]) and np.array_equal(sa[1], sb[1])
+    with pytest.raises(ValueError, match="bin_weights"):
+        HistoryBuffer(10, 2, N_BINS, bin_weights="newest")
+
+
+def test_heldout_buffer_keeps_episode_ids_through_wrap_and_checkpoint():
+    buf = LabelBuffer(5, 1)
+    for episode in range(4):
+        buf.add(np.full((2, 1), episode, np.float32), np.zeros(2, np.int64), episode)
+    obs, _ = buf.arrays()
+    assert buf.groups().tolist() == [1, 2, 2, 3, 3] == obs[:, 0].astype(int).tolist()
+    again = LabelBuffer(5, 1)
+    again.load_state_dict(_roundtrip(buf.state_dict()))
+    assert again.groups().tolist() == buf.groups().tolist()
+    old = {k: v for k, v in buf.state_dict().items() if k != "groups"}  # saved before ids were kept
+    again.load_state_dict(old)
+    assert again.groups().tolist() == [-1] * 5
