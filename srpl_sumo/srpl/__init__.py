@@ -4,11 +4,11 @@ from .augmenter import SRPLAugmenter
 from .buffer import HistoryBuffer, LabelBuffer
 from .config import S2CConfig
 from .diagnostics import (
-                          expected_calibration_error,
-                          majority_margin_p,
-                          plot_episode_prediction,
-                          top1_accuracy,
-                          violation_auroc,
+    expected_calibration_error,
+    majority_margin_p,
+    plot_episode_prediction,
+    top1_accuracy,
+    violation_auroc,
 )
 from .labels import CENSORED, steps_to_cost_labels
 from .model import S2CModel
