@@ -6,6 +6,7 @@ held-out states (every 10th episode, the newest 10,000 states):
 - label shift: the training buffer draws bins by their frequency over the whole run (`seen`), the held-out
   states follow the current policy. Re-weighting the model's output to the current frequencies (estimated on
   the older half of the held-out states, scored on the newer half) shows what that mismatch costs;
+- where the accuracy margin over the majority bin comes from, by the true steps-to-cost (states won, lost);
 - `--fit N`: N more minibatch steps of the online model on its own buffer (does more S2C training help?).
 
     python benchmarks/s2c_probe.py RUN/checkpoints/last.pt [...] [--fit 3000]
@@ -46,6 +47,26 @@ def log_probs(model: torch.nn.Module, x: torch.Tensor) -> np.ndarray:
         return torch.log_softmax(model(x), -1).numpy().astype(np.float64)
 
 
+def print_margin_sources(aug: SRPLAugmenter, raw: np.ndarray, bins: np.ndarray) -> None:
+    """Where top-1 accuracy gains and loses against always guessing the majority bin, by the true steps-to-cost:
+    a state of a near bin counts only if the model names its exact bin (b = bin_size steps wide)."""
+    nb, size = aug.extra_dim, aug.config.bin_size
+    majority = int(np.bincount(bins, minlength=nb).argmax())
+    x = torch.from_numpy(aug.s2c_inputs(raw))
+    edges = sorted({0, 1, min(3, nb - 1), min(10, nb - 1), nb - 1, nb})
+    for name, model in (("target", aug.target), ("online", aug.model)):
+        pred = log_probs(model, x).argmax(axis=1)
+        right, guess = pred == bins, bins == majority
+        parts = []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            sel = (bins >= lo) & (bins < hi)
+            steps = f"{lo * size}-{hi * size - 1}" if hi < nb else f">={lo * size}"
+            parts.append(f"steps {steps}: {int(sel.sum())} states, +{int((right & ~guess & sel).sum())} "
+                         f"-{int((~right & guess & sel).sum())}")
+        print(f"  {name} vs the majority bin ({majority}), states won + / lost - by true steps-to-cost: "
+              + "; ".join(parts) + f"; net {int(right.sum() - guess.sum()):+d} of {bins.size}")
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("checkpoints", type=Path, nargs="+")
@@ -59,6 +80,7 @@ def main() -> int:
         print("  evaluate(): " + ", ".join(f"{k} {v:.3f}" for k, v in d.items()))
         raw, bins = aug.heldout.arrays()
         n, nb = bins.size, aug.extra_dim
+        print_margin_sources(aug, raw, bins)
         older, newer = slice(0, n // 2), slice(n // 2, n)
         x = torch.from_numpy(aug.s2c_inputs(raw[newer]))
         y = bins[newer]

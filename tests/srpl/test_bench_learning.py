@@ -63,3 +63,20 @@ def test_s2c_calibration_averages_seeds_and_says_how_many_logged_auroc(tmp_path)
     assert "1 seed logged these" in summary and "above 0.5 in 2/2 epochs" in summary
     assert "(above 0 in 1/2)" in summary
     assert "target accuracy above the majority bin in 1/2 epochs (median margin +0.025" in summary  # 0.55, 0.6 vs 0.55
+
+
+def test_calibration_summary_counts_epochs_significant_for_every_seed(tmp_path):
+    import pandas as pd
+
+    agent = bl.parse_agent("s-ppo_lag:recent")
+    run_dirs = {}
+    for seed, p_values in ((0, [0.01, 0.20, 0.03]), (1, [0.04, 0.01, float("nan")])):
+        run = tmp_path / f"seed{seed}"
+        run.mkdir()
+        pd.DataFrame({"epoch": [1, 2, 3], "env_steps": [100, 200, 300], "s2c/target_accuracy": [0.7, 0.7, 0.7],
+                      "s2c/majority_accuracy": [0.6, 0.6, 0.6], "s2c/target_margin_p": p_values}
+                     ).to_csv(run / "progress.csv", index=False)
+        run_dirs[(agent.slug, seed)] = run
+    calib = bl.s2c_calibration([agent], [0, 1], run_dirs)
+    assert calib["target_significant"].tolist() == [1.0, 0.5, 1.0]  # epoch 3: only seed 0 logged it
+    assert "p < 0.05 for every seed that logged it) in 2/3 epochs" in bl.calibration_summary(calib)
