@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import itertools
 import sys
 from pathlib import Path
 
@@ -58,7 +59,7 @@ def print_margin_sources(aug: SRPLAugmenter, raw: np.ndarray, bins: np.ndarray) 
         pred = log_probs(model, x).argmax(axis=1)
         right, guess = pred == bins, bins == majority
         parts = []
-        for lo, hi in zip(edges[:-1], edges[1:]):
+        for lo, hi in itertools.pairwise(edges):
             sel = (bins >= lo) & (bins < hi)
             steps = f"{lo * size}-{hi * size - 1}" if hi < nb else f">={lo * size}"
             parts.append(f"steps {steps}: {int(sel.sum())} states, +{int((right & ~guess & sel).sum())} "
