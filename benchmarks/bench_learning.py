@@ -286,7 +286,7 @@ def calibration_summary(calib: pd.DataFrame) -> str:
         line += ")"
         if "target_significant" in acc and acc["target_significant"].notna().any():
             sig = acc.dropna(subset=["target_significant"])
-            line += (f"; significantly above it (one-sided Wilcoxon over held-out episodes, p < 0.05 for every seed "
+            line += (f"; significantly above it (one-sided sign-flip test over held-out episodes, p < 0.05 for every seed "
                      f"that logged it) in {int((sig['target_significant'] == 1).sum())}/{len(sig)} epochs")
         logged = df.dropna(subset=["target_auroc", "target_skill"]) if "target_auroc" in df else df.iloc[:0]
         if len(logged):

@@ -216,7 +216,7 @@ class SRPLAugmenter:
         - `auroc`: `violation_auroc`, how well P(violation within the horizon) ranks states with a violation ahead
           above the others (0.5: no better than chance); `near_share`: the share of such states.
         - `ece`: top-label expected calibration error.
-        - `margin_p`: `majority_margin_p`, one-sided p-value of accuracy > majority, paired by held-out episode
+        - `margin_p`: `majority_margin_p`, one-sided p-value of accuracy > majority, by held-out episode
           (`heldout_episodes` of them; NaN for states restored from before episode ids were kept)."""
         keys = ("loss", "accuracy", "ece", "auroc", "skill", "margin_p", "target_loss", "target_accuracy",
                 "target_ece", "target_auroc", "target_skill", "target_margin_p", "majority_accuracy", "prior_loss",

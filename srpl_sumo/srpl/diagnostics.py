@@ -59,14 +59,15 @@ def violation_auroc(probs: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[near].sum() - n_near * (n_near + 1) / 2) / (n_near * n_far))
 
 
-def majority_margin_p(probs: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> float:
+def majority_margin_p(probs: np.ndarray, labels: np.ndarray, groups: np.ndarray, n_draws: int = 20_000,
+                      seed: int = 0) -> float:
     """One-sided p-value that the model's top-1 accuracy beats always guessing the majority bin, paired by group.
 
     States of one episode are not independent, so the unit is the episode (`groups`): per episode, the model's
-    correct states minus the majority guess's, tested > 0 with the Wilcoxon signed-rank test over the episodes
-    where they differ. 1.0 when they differ nowhere; NaN without group ids (-1) or labels."""
-    from scipy.stats import wilcoxon
-
+    correct states minus the majority guess's; their sum is N x the accuracy margin. A sign-flip randomisation
+    test of that sum (each episode's difference flipped at random, `n_draws` times from a seeded generator): it
+    tests the total, where a signed-rank test would test a typical episode and call many small wins "above"
+    despite a few large losses. 1.0 when no episode differs; NaN without group ids (-1) or labels."""
     p, y = _check(probs, labels)
     g = np.asarray(groups, dtype=np.int64)
     if g.shape != y.shape:
@@ -74,13 +75,15 @@ def majority_margin_p(probs: np.ndarray, labels: np.ndarray, groups: np.ndarray)
     if y.size == 0 or np.any(g < 0):
         return float("nan")
     majority = np.bincount(y).argmax()
-    gain = (p.argmax(axis=1) == y).astype(np.int64) - (y == majority).astype(np.int64)
+    gain = (p.argmax(axis=1) == y).astype(np.float64) - (y == majority)
     _, inverse = np.unique(g, return_inverse=True)
     per_group = np.bincount(inverse, weights=gain)
     per_group = per_group[per_group != 0]
     if per_group.size == 0:
         return 1.0
-    return float(wilcoxon(per_group, alternative="greater").pvalue)
+    signs = np.random.default_rng(seed).choice((-1.0, 1.0), size=(n_draws, per_group.size))
+    flipped = signs @ per_group
+    return float((1 + np.sum(flipped >= per_group.sum() - 1e-9)) / (1 + n_draws))
 
 
 def plot_episode_prediction(probs: np.ndarray, true_bins: np.ndarray, path: str | Path, *, bin_size: int = 2,

@@ -299,6 +299,12 @@ def test_majority_margin_p_pairs_by_episode():
     lucky[:6] = sure[:6]
     assert majority_margin_p(lucky, labels, groups) > 0.05
     assert np.isnan(majority_margin_p(sure, labels, np.full(labels.size, -1)))
+    # the total decides, not the typical episode: one state won in each of 19 episodes, 30 lost in the 20th
+    labels = np.concatenate([np.tile([0, 1, 1], 19), np.ones(30, np.int64)])
+    groups = np.concatenate([np.repeat(np.arange(19), 3), np.full(30, 19)])
+    probs = np.eye(2)[np.concatenate([np.tile([0, 1, 1], 19), np.zeros(30, np.int64)])]
+    assert top1_accuracy(probs, labels) < np.mean(labels == 1)      # below the majority bin overall
+    assert majority_margin_p(probs, labels, groups) > 0.5
 
 
 def test_evaluate_reports_the_episode_paired_margin_test():
