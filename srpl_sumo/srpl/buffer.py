@@ -7,6 +7,8 @@ import json
 import numpy as np
 import torch
 
+from .config import BIN_WEIGHTS
+
 
 def _labelled_batch(owner: str, obs: np.ndarray, bins: np.ndarray, obs_dim: int) -> tuple[np.ndarray, np.ndarray]:
     """States (N, obs_dim) float32 and their bins (N,) int64, or a one-line error naming the buffer."""
@@ -115,8 +117,8 @@ class HistoryBuffer:
         if bin_capacity < 1 or obs_dim < 1 or n_bins < 1:
             raise ValueError(f"HistoryBuffer: bin_capacity, obs_dim and n_bins must be >= 1, got {bin_capacity}, "
                              f"{obs_dim}, {n_bins}")
-        if bin_weights not in ("history", "recent") or recent_window < 1:
-            raise ValueError(f"HistoryBuffer: bin_weights must be 'history' or 'recent' and recent_window >= 1, got "
+        if bin_weights not in BIN_WEIGHTS or recent_window < 1:
+            raise ValueError(f"HistoryBuffer: bin_weights must be one of {BIN_WEIGHTS} and recent_window >= 1, got "
                              f"{bin_weights!r}, {recent_window}")
         self.bin_capacity, self.obs_dim, self.n_bins = int(bin_capacity), int(obs_dim), int(n_bins)
         self.draw, self.recent_window = bin_weights, int(recent_window)
@@ -149,10 +151,9 @@ class HistoryBuffer:
         if bins.size and (bins.min() < 0 or bins.max() >= self.n_bins):
             raise ValueError(f"HistoryBuffer.add: bins must lie in [0, {self.n_bins}), got {bins.min()}..{bins.max()}")
         cap = self.bin_capacity
-        window = self.recent_window
         age = np.arange(bins.size - 1, -1, -1, dtype=np.float64)  # the last state of the batch is the newest
-        self.recent = self.recent * np.exp(-bins.size / window) \
-            + np.bincount(bins, weights=np.exp(-age / window), minlength=self.n_bins)
+        self.recent = self.recent * np.exp(-bins.size / self.recent_window) \
+            + np.bincount(bins, weights=np.exp(-age / self.recent_window), minlength=self.n_bins)
         for b in np.unique(bins):
             rows = obs[bins == b]
             k = self.seen[b] + np.arange(rows.shape[0])  # index of each state among all of bin b's
