@@ -286,8 +286,13 @@ def calibration_summary(calib: pd.DataFrame) -> str:
         line += ")"
         if "target_significant" in acc and acc["target_significant"].notna().any():
             sig = acc.dropna(subset=["target_significant"])
+            hit = sig["target_significant"] == 1
             line += (f"; significantly above it (one-sided sign-flip test over held-out episodes, p < 0.05 for every seed "
-                     f"that logged it) in {int((sig['target_significant'] == 1).sum())}/{len(sig)} epochs")
+                     f"that logged it) in {int(hit.sum())}/{len(sig)} epochs")
+            if hit.any():  # how far the margin reaches: the largest majority share it was still significant at
+                top = sig.loc[hit, "majority_accuracy"].max()
+                line += (f" (majority bin, mean over seeds, at most {top:.3f} there; {int((sig['majority_accuracy'] > top).sum())} "
+                         f"epoch(s) had a larger one)")
         logged = df.dropna(subset=["target_auroc", "target_skill"]) if "target_auroc" in df else df.iloc[:0]
         if len(logged):
             seeds = int(logged["auroc_seeds"].min()) if "auroc_seeds" in logged else 0

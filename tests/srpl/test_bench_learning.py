@@ -74,9 +74,10 @@ def test_calibration_summary_counts_epochs_significant_for_every_seed(tmp_path):
         run = tmp_path / f"seed{seed}"
         run.mkdir()
         pd.DataFrame({"epoch": [1, 2, 3], "env_steps": [100, 200, 300], "s2c/target_accuracy": [0.7, 0.7, 0.7],
-                      "s2c/majority_accuracy": [0.6, 0.6, 0.6], "s2c/target_margin_p": p_values}
+                      "s2c/majority_accuracy": [0.55, 0.9, 0.6], "s2c/target_margin_p": p_values}
                      ).to_csv(run / "progress.csv", index=False)
         run_dirs[(agent.slug, seed)] = run
     calib = bl.s2c_calibration([agent], [0, 1], run_dirs)
     assert calib["target_significant"].tolist() == [1.0, 0.5, 1.0]  # epoch 3: only seed 0 logged it
-    assert "p < 0.05 for every seed that logged it) in 2/3 epochs" in bl.calibration_summary(calib)
+    assert "p < 0.05 for every seed that logged it) in 2/3 epochs (majority bin, mean over seeds, at most 0.600 " \
+           "there; 1 epoch(s) had a larger one)" in bl.calibration_summary(calib)
