@@ -13,6 +13,16 @@ from .reward import RewardConfig
 from .rules import MetaDriveWeights
 
 EGO_CONTROLS = ("policy", "log_replay")
+TASKS = ("paper", "metadrive")
+"""Task profiles (`task_config`): `paper`, today's task from the study's text; `metadrive`, MetaDrive 0.4.3
+ScenarioEnv's whole task (rules, observation, action, ego response, traffic) as one switch."""
+OBSERVATIONS = ("paper", "metadrive")
+"""`paper`: this project's 156-value layout; `metadrive`: ScenarioEnv's `LidarStateObservation` (161 values)."""
+ACTIONS = ("paper", "metadrive")
+"""`paper`: [acceleration, steering]; `metadrive`: MetaDrive's [steering, throttle/brake]."""
+EGO_MODELS = ("bicycle", "metadrive")
+"""`bicycle`: the kinematic bicycle (`sim.ego.BicycleModel`); `metadrive`: the response model fitted to MetaDrive."""
+OBS_DIMS = {"metadrive": 161}
 
 
 @dataclass(frozen=True)
@@ -58,10 +68,26 @@ class DrivingConfig:
     """SUMO runs scenario i with seed `sumo_seed + i`: an episode is a function of scenario and actions."""
     on_route_lateral_m: float = 1.0
     """Within this distance of its logged path the SUMO ego is matched onto its own route (fast)."""
+    task: str = "paper"
+    """The task profile this config was made from (`task_config`); recorded with every run. Each part below can
+    still be overridden for ablation (then `task` names the profile it started from)."""
+    observation: str = "paper"
+    """Observation layout (`OBSERVATIONS`)."""
+    action: str = "paper"
+    """Action order and scaling (`ACTIONS`)."""
+    ego_model: str = "bicycle"
+    """Ego response (`EGO_MODELS`)."""
+    spawn_filter: bool = False
+    """MetaDrive's spawn rule: a logged object is not put in the scene while it would sit within 8 m ahead or behind
+    and 2 m beside the ego, retried every step."""
 
     def __post_init__(self) -> None:
         checks.one_of(self, "rules", RULES)
         checks.one_of(self, "ego_control", EGO_CONTROLS)
+        checks.one_of(self, "task", TASKS)
+        checks.one_of(self, "observation", OBSERVATIONS)
+        checks.one_of(self, "action", ACTIONS)
+        checks.one_of(self, "ego_model", EGO_MODELS)
         checks.require(self.horizon_factor >= 1.0, "DrivingConfig", "horizon_factor", "must be >= 1", self.horizon_factor)
         checks.require(0.0 < self.success_route_completion <= 1.0, "DrivingConfig", "success_route_completion",
                        "must be in (0, 1]", self.success_route_completion)
@@ -71,4 +97,29 @@ class DrivingConfig:
 
     @property
     def obs_dim(self) -> int:
+        if self.observation in OBS_DIMS:
+            return OBS_DIMS[self.observation]
         return self.lidar.num_beams + self.side_detector.num_beams + 4 + 2 * self.num_waypoints
+
+    @property
+    def observation_layout(self) -> str:
+        """What a policy's input must match, e.g. `paper:156` or `metadrive:161` (checked when a policy is loaded)."""
+        return f"{self.observation}:{self.obs_dim}"
+
+
+TASK_DEFAULTS: dict[str, dict] = {
+    "paper": {},
+    "metadrive": {"rules": "metadrive", "observation": "metadrive", "action": "metadrive", "ego_model": "metadrive",
+                  "spawn_filter": True},
+}
+"""What each task profile sets; anything else keeps `DrivingConfig`'s default."""
+TASK_TRAFFIC = {"paper": "reactive", "metadrive": "replay"}
+"""The traffic mode each profile drives by default (ScenarioEnv replays logs unless `reactive_traffic=True`)."""
+
+
+def task_config(task: str = "paper", **overrides) -> DrivingConfig:
+    """The `DrivingConfig` of a task profile, with any field overridden (ablation: `task_config("metadrive",
+    observation="paper")`)."""
+    if task not in TASKS:
+        raise ValueError(f"task: must be one of {list(TASKS)}, got {task!r}")
+    return DrivingConfig(**{"task": task, **TASK_DEFAULTS[task], **overrides})

@@ -21,7 +21,7 @@ from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame, SumoEgo
 from ..utils.geometry import wrap_scalar as _wrap
-from .config import EGO_CONTROLS, DrivingConfig
+from .config import EGO_CONTROLS, TASK_TRAFFIC, DrivingConfig, task_config
 from .episode import OUTCOMES, EpisodeState, StepEvents, StepOutcome
 from .prepare import MIN_ROUTE_M, PreparedScenario, prepare_scenario
 from .rules import make_rules
@@ -78,7 +78,9 @@ class ScenarioDrivingEnv(gym.Env):
     ## Arguments
     `scenarios` (folder, file or list of files in any supported format, converted through the cache
     at `cache_root`), or `synthetic="womd-like"|"nuplan-like"` with `synthetic_count`, `synthetic_seed`,
-    or `scenario_objects` (list of `Scenario`); `traffic="reactive"|"replay"`;
+    or `scenario_objects` (list of `Scenario`); `task="paper"|"metadrive"` (the task profile, `env.config.task_config`;
+    or pass `config`); `traffic="reactive"|"replay"` (default: the profile's, reactive for `paper`, replay for
+    `metadrive`);
     `sampling="random"|"sequential"`; `config: DrivingConfig`. Scenarios are converted lazily on first
     use and kept in memory. `reset(options={"scenario_index": i})` picks a scenario.
     """
@@ -87,14 +89,21 @@ class ScenarioDrivingEnv(gym.Env):
 
     def __init__(self, scenarios: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
                  synthetic: str | None = None, synthetic_count: int = 20, synthetic_seed: int = 0,
-                 traffic: str = "reactive", sampling: str = "random", config: DrivingConfig | None = None,
+                 traffic: str | None = None, sampling: str = "random", config: DrivingConfig | None = None,
                  scenario_objects: Sequence[Scenario] | None = None, cache_root: str | os.PathLike = "sumo_nets",
-                 render_mode: str | None = None, render_config: Any = None, rules: str | None = None) -> None:
+                 render_mode: str | None = None, render_config: Any = None, rules: str | None = None,
+                 task: str | None = None) -> None:
+        if config is not None and task is not None and task != config.task:
+            raise ValueError(f"task: {task!r} given with a config of task {config.task!r}; pass one of them")
+        if config is None:
+            config = task_config(task or "paper")
+        if traffic is None:
+            traffic = TASK_TRAFFIC[config.task]
         if traffic not in TRAFFIC_MODES:
             raise ValueError(f"traffic: must be one of {TRAFFIC_MODES}, got {traffic!r}")
         if sampling not in SAMPLINGS:
             raise ValueError(f"sampling: must be one of {SAMPLINGS}, got {sampling!r}")
-        self.config = config or DrivingConfig()
+        self.config = config
         if rules is not None and rules != self.config.rules:
             self.config = dataclasses.replace(self.config, rules=rules)
         self.rules = make_rules(self.config)
