@@ -201,7 +201,7 @@ class ScenarioDrivingEnv(gym.Env):
         x0, y0, h0, v0 = prep.ego_log[0]
         self.ego = BicycleModel(prep.ego_params, EgoState(x0, y0, h0, min(v0, prep.ego_params.max_speed_mps)))
         s_m, lat_m, ref_heading = prep.reference.project(x0, y0, 0.0)
-        self.ep = EpisodeState(index, sumo_seed, s_m, lat_m, ref_heading, s_max_m=max(s_m, 0.0))
+        self.ep = EpisodeState(index, sumo_seed, s_m, lat_m, ref_heading, s_max_m=max(s_m, 0.0), prev_heading=h0)
         self.rules.start(prep, self.ep)
         self.traffic = BackgroundTraffic(prep.objects, prep.plans, self.traffic_mode)
         self._use_sumo = self.traffic_mode == "reactive"
@@ -225,6 +225,7 @@ class ScenarioDrivingEnv(gym.Env):
         if self.prep is None:
             raise RuntimeError("step() before reset()")
         self.ep.t += 1
+        self._remember_action(action)
         state = self._advance_ego(action)
         t0 = time.perf_counter()
         frame, sim_error = self._advance_traffic()
@@ -364,10 +365,27 @@ class ScenarioDrivingEnv(gym.Env):
         near_route = abs(self.ep.lat_m) < self.config.on_route_lateral_m  # last projection: one step old
         self.sumo_ego.place(s.x, s.y, s.heading, s.speed_mps, on_route=near_route)
 
+    def _remember_action(self, action: np.ndarray) -> None:
+        """What the `metadrive` observation reads of the step before: the action sent (clipped) and the heading.
+        Under log replay MetaDrive's ego keeps (0, 0) and resets its previous heading with every pose it is given."""
+        if self.config.observation != "metadrive":
+            return
+        if self.config.ego_control == "log_replay":
+            self.ep.last_action = (0.0, 0.0)
+            self.ep.prev_heading = float(self.prep.ego_log[min(self.ep.t, len(self.prep.ego_log) - 1), 2])
+            return
+        a = np.asarray(action, dtype=np.float64).reshape(2)
+        self.ep.last_action = (min(max(float(a[0]), -1.0), 1.0), min(max(float(a[1]), -1.0), 1.0))
+        self.ep.prev_heading = self.ego.state.heading
+
     def _observe(self, frame, state: EgoState | None = None, heading_error: float | None = None,
                  circles: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         prep, cfg = self.prep, self.config
         s = state or self.ego.state
+        if prep.metadrive_observation is not None:  # config.observation == "metadrive"
+            ep = self.ep
+            return prep.metadrive_observation.observe(s.x, s.y, s.heading, s.speed_mps, ep.steering_cmd,
+                                                      ep.last_action, ep.prev_heading, frame.corners, frame.kind)
         if heading_error is None:
             heading_error = _wrap(s.heading - self.ep.ref_heading)
         obs = np.empty(cfg.obs_dim)

@@ -36,6 +36,12 @@ class EpisodeState:
     """MetaDrive rules: the reference heading at that longitudinal."""
     steering_cmd: float = 0.0
     """Steering command of the last action in [-1, 1] (0 under log replay, as MetaDrive's replay policy)."""
+    last_action: tuple[float, float] = (0.0, 0.0)
+    """The last action as the policy sent it, clipped to [-1, 1] ((0, 0) under log replay and before the first
+    step, as MetaDrive's `last_current_action`): the `metadrive` observation's entries 15-16."""
+    prev_heading: float = 0.0
+    """Ego heading before the last step (the `metadrive` observation's yaw rate); under log replay the current
+    heading, as MetaDrive's replayed ego resets it with every pose it is given."""
     t: int = 0
     """Steps taken."""
     reward: float = 0.0

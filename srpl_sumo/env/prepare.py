@@ -20,6 +20,7 @@ from ..sim.sensors import SideDetector
 from ..sim.traffic import LoggedObjects, ReactivePlan, reactive_plans
 from .config import DrivingConfig
 from .lines import ContinuousLines, continuous_line_segments
+from .metadrive_obs import MetaDriveObservation
 from .reference import ReferencePath
 
 if TYPE_CHECKING:  # the network stage is imported only when a scenario is converted
@@ -47,6 +48,9 @@ class PreparedScenario:
     ego_route_id: str | None
     continuous_lines: ContinuousLines
     """Solid road lines and road edges (the `metadrive` rules' line test)."""
+    metadrive_observation: MetaDriveObservation | None = None
+    """MetaDrive's 161-value observation (route, checkpoints, line index), built when `config.observation ==
+    "metadrive"`."""
 
     @property
     def ego_radius_m(self) -> float:
@@ -91,6 +95,11 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
     objects = LoggedObjects(scenario)
     log, first = ego_log(scenario)
     ego = scenario.ego
+    lines = continuous_line_segments(scenario)
+    md_obs = None
+    if config.observation == "metadrive":  # the side detector sees the same lines the metadrive rules test
+        md_obs = MetaDriveObservation(log[:, :2], lines, config.metadrive.max_lateral_dist_m, config.lidar,
+                                      config.side_detector)
     return PreparedScenario(
         scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
         reference=reference_path(log), ego_params=config.ego.sized(ego.mean_length_m(), ego.mean_width_m()),
@@ -98,5 +107,5 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
         side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
         horizon_steps=math.ceil(config.horizon_factor * max(len(log) - 1, 1)),
         route_files=[str(converted.route_file)], ego_route_id=converted.ego_route_id or None,
-        continuous_lines=ContinuousLines(continuous_line_segments(scenario)),
+        continuous_lines=ContinuousLines(lines), metadrive_observation=md_obs,
     )
