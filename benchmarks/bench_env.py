@@ -96,6 +96,9 @@ def main() -> int:
     ap.add_argument("--worker-steps", type=int, default=3000, help="steps per worker job in the scaling rows")
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
     ap.add_argument("--render-only", action="store_true", help="only the render rows")
+    ap.add_argument("--task", default="paper", choices=("paper", "metadrive"), help="task profile (env.config.task_config)")
+    ap.add_argument("--rows-only", action="store_true", help="only the step rows (no worker scaling, no render rows)")
+    ap.add_argument("--sets", nargs="+", default=None, help="only these sets (womd, nuscenes, synthetic)")
     ap.add_argument("--scaling", action="store_true",
                     help="only: step time against vehicles in the scene (bench_env_scaling.py)")
     args = ap.parse_args()
@@ -109,13 +112,16 @@ def main() -> int:
         render = _render_rows(args)
         print(json.dumps({"render": render}, indent=2) if args.json else _render_table(render))
         return 0
-    from srpl_sumo.env.driving_env import DrivingConfig, ScenarioDrivingEnv
+    from srpl_sumo.env.config import task_config
+    from srpl_sumo.env.driving_env import ScenarioDrivingEnv
 
     rows = []
     for set_name, kw in _sets().items():
+        if args.sets and set_name not in args.sets:
+            continue
         for traffic in ("replay", "reactive"):
             for policy in ("random", "expert"):
-                cfg = DrivingConfig(ego_control="log_replay" if policy == "expert" else "policy")
+                cfg = task_config(args.task, ego_control="log_replay" if policy == "expert" else "policy")
                 env = ScenarioDrivingEnv(traffic=traffic, cache_root=args.cache_root, config=cfg, **kw)
                 for i in range(env.num_scenarios):
                     try:
@@ -130,8 +136,8 @@ def main() -> int:
                 rows.append(row)
                 env.close()
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    scaling = _two_vs_one(args)
-    render = _render_rows(args)
+    scaling = {} if args.rows_only else _two_vs_one(args)
+    render = {} if args.rows_only else _render_rows(args)
     if args.json:
         print(json.dumps({"rows": rows, "peak_rss_mb": peak_rss_mb, "workers": scaling, "render": render}, indent=2))
         return 0
@@ -145,6 +151,8 @@ def main() -> int:
               f"{r['cold_reset_ms']:.1f} / {r['warm_reset_ms']:.1f} | {r['warm_share']:.2f} | {r['sumo_ms']:.3f} | "
               f"{r['sensors_ms']:.3f} | {r['bare_step_ms']:.3f} | {r['ratio_vs_bare']:.1f} |")
     print(f"\npeak RSS (this process): {peak_rss_mb:.0f} MB")
+    if args.rows_only:
+        return 0
     print(f"\nworkers, real WOMD reactive (wall-clock; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs):")
     print("| how | policy | 1 worker steps/s | 2 workers steps/s | 2 / 1 |")
     print("|---|---|---|---|---|")

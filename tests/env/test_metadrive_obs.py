@@ -1,0 +1,137 @@
+"""MetaDrive's 161-value observation: each block on hand-built roads with known answers, then the real env."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from sim.helpers import LANE0_Y, road_scenario, track
+
+from srpl_sumo.env import ScenarioDrivingEnv
+from srpl_sumo.env.config import task_config
+from srpl_sumo.env.metadrive_obs import LIDAR, MetaDriveObservation, MetaDriveRoute
+from srpl_sumo.scenario.model import MapData, Polyline
+from srpl_sumo.sim.geometry import box_corners
+from srpl_sumo.sim.traffic import KIND_OBJECT, KIND_VEHICLE
+
+STRAIGHT = np.stack([np.linspace(0.0, 100.0, 201), np.zeros(201)], axis=1)  # logged path along +x, 0.5 m apart
+NO_BOXES = (np.zeros((0, 4, 2)), np.zeros(0, np.int64))
+
+
+def _observe(obs: MetaDriveObservation, x=10.0, y=0.0, heading=0.0, speed=0.0, steering=0.0, last=(0.0, 0.0),
+             prev=None, boxes=NO_BOXES) -> np.ndarray:
+    return obs.observe(x, y, heading, speed, steering, last, heading if prev is None else prev, *boxes)
+
+
+def _line(y: float) -> np.ndarray:
+    return np.array([[-200.0, y, 200.0, y]])
+
+
+def test_side_detector_reads_solid_lines_from_the_left_counter_clockwise():
+    # a solid line 3 m to the left, a road edge 2 m to the right: ray 0 points left, ray 6 right, ray 3 behind
+    o = _observe(MetaDriveObservation(STRAIGHT, np.vstack([_line(3.0), _line(-2.0)])))
+    assert o[0] == pytest.approx(3.0 / 50, abs=1e-6)
+    assert o[6] == pytest.approx(2.0 / 50, abs=1e-6)
+    assert o[3] == pytest.approx(1.0) and o[9] == pytest.approx(1.0)  # along the lines: nothing hit
+    assert o[1] == pytest.approx(3.0 / math.cos(math.radians(30)) / 50, abs=1e-6)  # 120 deg: 30 deg behind left
+
+
+def test_side_detector_sees_no_broken_line_through_the_env(tmp_path):
+    # the env's side detector casts against env.lines' continuous lines: a broken line 3 m left is not hit
+    ego = track("ego", 50.0 + 0.8 * np.arange(91), LANE0_Y, 8.0)
+    base = road_scenario([ego])
+    for kind, expect in (("ROAD_LINE_SOLID_SINGLE_WHITE", 3.0 / 50), ("ROAD_LINE_BROKEN_SINGLE_WHITE", 1.0)):
+        line = Polyline("l", kind, np.array([[0.0, LANE0_Y + 3.0], [500.0, LANE0_Y + 3.0]]))
+        scene = dataclasses.replace(base, map=MapData(lanes=base.map.lanes, road_lines=(line,)))
+        env = ScenarioDrivingEnv(scenario_objects=[scene], traffic="replay", cache_root=tmp_path,
+                                 config=task_config("metadrive", ego_control="log_replay"))
+        obs, _ = env.reset(seed=0, options={"scenario_index": 0})
+        env.close()
+        assert obs[0] == pytest.approx(expect, abs=1e-5), kind
+
+
+def test_lidar_box_ahead_and_vehicle_resized_to_its_metadrive_class():
+    obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)))
+    cone = box_corners(np.array([10.5]), np.array([0.0]), np.array([0.0]), 1.0, 1.0)  # front face 10 m ahead
+    o = _observe(obs, x=0.0, boxes=(cone, np.array([KIND_OBJECT])))
+    assert o[LIDAR][0] == pytest.approx(10.0 / 50, abs=1e-6)
+    assert o[LIDAR][60] == pytest.approx(1.0)  # behind: nothing
+    # a 12 m bus 20 m to the left: MetaDrive replays it as an XL vehicle (5.74 x 2.3 m), so ray 30 meets its
+    # near side at 20 - 1.15 m, not 20 - 1.25 m as the logged 2.5 m width would give
+    bus = box_corners(np.array([0.0]), np.array([20.0]), np.array([0.0]), 12.0, 2.5)
+    o = _observe(obs, x=0.0, boxes=(bus, np.array([KIND_VEHICLE])))
+    assert o[LIDAR][30] == pytest.approx((20.0 - 1.15) / 50, abs=1e-6)
+    assert o[LIDAR][3] == pytest.approx(1.0)  # 9 deg left: the logged 12 m bus would reach it, the 5.74 m one not
+
+
+def test_navigation_on_a_straight_logged_path():
+    obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)))
+    o = _observe(obs, x=0.5, y=1.0, heading=0.1)
+    # segments merge points until > 1 m apart: 1.5 m pieces; checkpoints every 2 m, the next after 0.5 m is
+    # index 1, the first is skipped: x = 4, 6, ..., 20; both slots of each hold the forward projection
+    forward = (np.arange(4.0, 21.0, 2.0) - 0.5) * math.cos(0.1) + (0.0 - 1.0) * math.sin(0.1)
+    np.testing.assert_allclose(o[19:37:2], (forward / 30 + 1) / 2, atol=1e-6)
+    np.testing.assert_allclose(o[20:37:2], o[19:37:2])
+    assert o[37] == pytest.approx((-1.0 / 4.0 + 1) / 2, abs=1e-6)  # 1 m left is -1 m (MetaDrive: right +)
+    assert o[38] == pytest.approx((-0.1 / math.pi + 1) / 2, abs=1e-6)
+    assert o[39] == 0.0 and o[40] == 0.0
+    assert o[12] == pytest.approx(0.5 + 0.5 * math.sin(-0.1), abs=1e-6)  # heading_diff
+    assert o[18] == pytest.approx((-2.0 / 4.5 + 1) / 2, abs=1e-6)  # lateral over MAX_LANE_WIDTH
+    far = _observe(obs, x=0.0, y=-40.0)  # checkpoint (4, 0) is 40.2 m away: capped to 30 m along its direction
+    assert far[19] == pytest.approx((4.0 * 30 / math.hypot(4.0, 40.0) / 30 + 1) / 2, abs=1e-6)
+    end = _observe(obs, x=99.0)  # near the end every slot is padded with the route's end
+    np.testing.assert_allclose(end[19:37], (1.0 / 30 + 1) / 2, atol=1e-6)
+
+
+def test_route_local_coordinates_are_unclamped_and_right_positive():
+    route = MetaDriveRoute(STRAIGHT)
+    assert route.local_coordinates(-3.0, 2.0) == pytest.approx((-3.0, -2.0))
+    assert route.local_coordinates(104.0, -1.0) == pytest.approx((104.0, 1.0))
+    assert route.length_m == pytest.approx(100.0)
+
+
+def test_ego_state_speed_steering_last_action_and_unsigned_yaw_rate():
+    obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)))
+    o = _observe(obs, speed=80 / 3.6, steering=1.0, last=(-1.0, 0.5), prev=-0.05)
+    assert o[13] == pytest.approx(1.0)  # (80 + 1) / 81
+    assert o[14] == pytest.approx((1.0 / 60 + 1) / 2, abs=1e-6)  # MetaDrive divides the normalised steering by 60
+    assert (o[15], o[16]) == pytest.approx((0.0, 0.75))
+    assert o[17] == pytest.approx(0.5, abs=1e-5)  # 0.05 rad in 0.1 s
+    assert _observe(obs, prev=0.05)[17] == pytest.approx(0.5, abs=1e-5)  # unsigned
+    assert _observe(obs, prev=0.3)[17] == 1.0  # clipped
+
+
+@pytest.fixture(scope="module")
+def real_env(shared_scenarios, tmp_path_factory):
+    env = ScenarioDrivingEnv(scenarios=str(shared_scenarios / "womd_scenarionet"), task="metadrive",
+                             cache_root=tmp_path_factory.mktemp("nets"))
+    yield env
+    env.close()
+
+
+def test_real_env_161_in_unit_range_and_remembers_the_action(real_env):
+    assert real_env.observation_space.shape == (161,)
+    obs, _ = real_env.reset(seed=0, options={"scenario_index": 0})
+    assert obs.shape == (161,) and obs.dtype == np.float32
+    assert obs[15] == 0.5 and obs[16] == 0.5 and obs[17] == 0.0  # no action yet, no turn
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        action = rng.uniform(-1.5, 1.5, 2)
+        before = real_env.ego.state.heading
+        obs, _, term, trunc, _ = real_env.step(action)
+        assert real_env.observation_space.contains(obs)
+        clipped = np.clip(action, -1, 1)
+        assert obs[15:17] == pytest.approx((clipped + 1) / 2, abs=1e-6)
+        turn = abs(math.remainder(real_env.ego.state.heading - before, 2 * math.pi))
+        assert obs[17] == pytest.approx(min(turn / 0.1, 1.0), abs=1e-5)
+        if term or trunc:
+            break
+
+
+def test_paper_observation_keeps_its_layout(shared_scenarios, tmp_path):
+    env = ScenarioDrivingEnv(scenarios=str(shared_scenarios / "womd_scenarionet"), cache_root=tmp_path)
+    obs, _ = env.reset(seed=0, options={"scenario_index": 0})
+    env.close()
+    assert obs.shape == (156,) and env.prep.metadrive_observation is None
