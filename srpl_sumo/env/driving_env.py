@@ -54,6 +54,8 @@ class ScenarioDrivingEnv(gym.Env):
     - `[135]` lateral offset to the reference path (left +): 0.5 + 0.5 * clip(offset / 5 m, -1, 1).
     - `[136:156]` 10 reference points 5, 10, ..., 50 m ahead along the route (clipped at its end), in the
       ego frame (x forward, y left), as pairs 0.5 + 0.5 * clip(coord / 50 m, -1, 1).
+    Under `observation="metadrive"` (the `metadrive` task): MetaDrive 0.4.3's `LidarStateObservation`, 161 values
+    (`env.metadrive_obs`, docs/metadrive_observation.md).
 
     ## Rewards
     Per step `progress_m - |heading_error_rad| - min(|lateral_m|, 2)` (weights in `RewardConfig`),
