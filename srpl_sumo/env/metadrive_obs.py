@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shapely
 
 from ..sim.geometry import box_circles
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
@@ -40,6 +41,28 @@ MERGE_M = 1.0  # InterpolatingLine._get_properties joins points until they are m
 VEHICLE_CLASSES = ((4.0, 4.3, 1.7), (5.2, 4.6, 1.85), (6.2, 4.87, 2.046), (math.inf, 5.74, 2.3))
 """(logged length up to, length, width) of MetaDrive's S, M, L and XL vehicles (`manager/scenario_traffic_manager.py:
 get_vehicle_type`, `component/vehicle/vehicle_type.py`): replayed traffic vehicles take their class's size."""
+
+
+SIMPLIFY_M = 0.05
+"""Line chains are simplified to within this before the side detector casts against them (a 0.001 change of an
+entry at most; WOMD lines come sampled every ~0.5 m, and the ray cost grows with the segment count)."""
+
+
+def simplify_segments(segments: np.ndarray, tolerance_m: float = SIMPLIFY_M) -> np.ndarray:
+    """Segments (M, 4) rejoined into chains (one segment's end is the next one's start), each simplified
+    (Douglas-Peucker, `tolerance_m`) and split again: fewer segments, the same lines within the tolerance."""
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
+    if len(seg) < 2:
+        return seg
+    breaks = np.flatnonzero(np.any(seg[1:, :2] != seg[:-1, 2:], axis=1)) + 1
+    out = []
+    for chain in np.split(seg, breaks):
+        pts = np.vstack([chain[:, :2], chain[-1:, 2:]])
+        simple = shapely.get_coordinates(shapely.simplify(shapely.linestrings(pts), tolerance_m))
+        if len(simple) < 2:
+            simple = pts[[0, -1]]
+        out.append(np.hstack([simple[:-1], simple[1:]]))
+    return np.vstack(out)
 
 
 class MetaDriveRoute:
@@ -131,8 +154,7 @@ class MetaDriveObservation:
         self.checkpoints = self.route.checkpoints()
         self.max_lateral_dist_m = float(max_lateral_dist_m)
         self.lidar = Lidar(lidar or RangeSensorConfig(120, 50.0))
-        self.side = SideDetector(np.asarray(line_segments, dtype=np.float64).reshape(-1, 4),
-                                 side_detector or RangeSensorConfig(12, 50.0))
+        self.side = SideDetector(simplify_segments(line_segments), side_detector or RangeSensorConfig(12, 50.0))
         self.metadrive_vehicle_sizes = metadrive_vehicle_sizes
 
     def observe(self, x: float, y: float, heading: float, speed_mps: float, steering: float,
