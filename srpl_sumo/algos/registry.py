@@ -11,7 +11,7 @@ import importlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from .config import CPOConfig, CRPOConfig, P3OConfig, PPOConfig, PPOLagConfig, TRPOConfig, TRPOPIDConfig
+from .algo_configs import CPOConfig, CRPOConfig, P3OConfig, PPOConfig, PPOLagConfig, TRPOConfig, TRPOPIDConfig
 
 if TYPE_CHECKING:
     from .core.learner import Learner
