@@ -9,8 +9,7 @@ from ..sim.sensors import RangeSensorConfig
 from ..sim.session import SumoOptions
 from ..utils import checks
 from .registration import RULES
-from .reward import RewardConfig
-from .rules import MetaDriveWeights
+from .reward import MetaDriveWeights, RewardConfig
 
 EGO_CONTROLS = ("policy", "log_replay")
 TASKS = ("paper", "metadrive")

@@ -17,7 +17,6 @@ road before success (a drive that leaves the road is no success), `metadrive` ke
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -25,51 +24,12 @@ import numpy as np
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
 from ..utils.geometry import wrap_scalar as _wrap
 from .episode import EpisodeState, StepEvents, StepOutcome
-from .reward import reward_terms, step_cost
+from .reward import MetaDriveWeights, reward_terms, step_cost  # noqa: F401  (MetaDriveWeights re-exported)
 
 if TYPE_CHECKING:
     from .config import DrivingConfig
     from .prepare import PreparedScenario
 
-
-
-@dataclass(frozen=True)
-class MetaDriveWeights:
-    """MetaDrive `SCENARIO_ENV_CONFIG` entries; the study's stated weights where it states them."""
-
-    max_lateral_dist_m: float = 4.0
-    """MetaDrive's default: out of road beyond it, and the lateral penalty's scale."""
-    driving_reward: float = 1.0
-    """The study's w_drive (MetaDrive's default is also 1)."""
-    heading_penalty: float = 1.0
-    """The study's w_heading."""
-    lateral_penalty: float = 1.0
-    """The study's w_lat (MetaDrive's default is 0.5)."""
-    steering_range_penalty: float = 0.5
-    """MetaDrive's default; the study does not name this term."""
-    no_negative_reward: bool = True
-    """The dense reward is clamped at 0 before any event replaces it."""
-    crash_vehicle_penalty: float = 1.0
-    crash_object_penalty: float = 1.0
-    crash_human_penalty: float = 1.0
-    on_lane_line_penalty: float = 1.0
-    """Replaces the step reward while the footprint touches a solid line or road edge."""
-    success_reward: float = 10.0
-    """The study's +10 (MetaDrive's default is 5); replaces the step reward."""
-    out_of_road_penalty: float = 5.0
-    """The study's -5 (MetaDrive's default is also 5); replaces the step reward."""
-    success_route_completion: float = 0.95
-    """Success when route completion is strictly above this."""
-    static_route_m: float = 2.0
-    """A reference route shorter than this counts as arrived (MetaDrive: 'vehicle is static')."""
-    relax_out_of_road_done: bool = True
-    """MetaDrive's default: out of road is the lateral test; False: touching a continuous line is."""
-    min_route_completion: float = -0.1
-    """Out of road below this route completion (driving backwards off the start)."""
-
-    def __post_init__(self) -> None:
-        if not self.max_lateral_dist_m > 0:
-            raise ValueError(f"max_lateral_dist_m: must be > 0, got {self.max_lateral_dist_m}")
 
 
 class PaperRules:
