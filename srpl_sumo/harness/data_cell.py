@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from srpl_sumo.harness.cells import _one_line
+from srpl_sumo.harness.cell_store import one_line as _one_line
 from srpl_sumo.harness.params import DataParams
 from srpl_sumo.harness.spec import SYNTHETIC_FLAVOURS
 from srpl_sumo.utils.io import atomic_write_json, atomic_write_text

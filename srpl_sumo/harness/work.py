@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from srpl_sumo.harness.cells import Cell, _resolve, read_done, read_observations, read_split
+from srpl_sumo.harness.cell_store import Cell, _resolve, read_done, read_observations, read_split
 from srpl_sumo.harness.data_cell import cache_root, data_cell
 from srpl_sumo.harness.params import EvalParams, ObsParams, StabParams, TrainParams
 from srpl_sumo.utils.io import atomic_write_json, atomic_write_text
