@@ -17,6 +17,7 @@ from ..scenario.model import Scenario
 from ..utils.io import atomic_write
 from . import road_surface
 from .lane_graph import _clean_xy, _lane_width
+from .outline import boundary_segments
 from .settings import NetSettings
 
 _ROAD_AREA_KINDS = ("driveway", "speed_bump", "parking", "parking_lot", "carpark_area", "drivable_area")
@@ -55,18 +56,6 @@ class DrivableArea:
         shapely.prepare(polygon)
         segments.setflags(write=False)
         return cls(polygon, segments)
-
-
-def boundary_segments(geometry: shapely.Geometry) -> np.ndarray:
-    rings = []
-    for poly in shapely.get_parts(geometry):
-        if poly.geom_type != "Polygon" or poly.is_empty:
-            continue
-        rings.append(np.asarray(poly.exterior.coords))
-        rings.extend(np.asarray(r.coords) for r in poly.interiors)
-    if not rings:
-        return np.zeros((0, 4), dtype=np.float64)
-    return np.concatenate([np.hstack([r[:-1], r[1:]]) for r in rings if len(r) >= 2]).astype(np.float64)
 
 
 def _lane_samples(scenario: Scenario, s: NetSettings) -> list[tuple[np.ndarray, np.ndarray, float]]:

@@ -21,6 +21,7 @@ import numpy as np
 import shapely
 
 from ..scenario.model import ObjectType, Scenario
+from .outline import boundary_segments
 from .settings import NetSettings
 
 LANE_GAP_HEADING_DEG = 30.0
@@ -130,9 +131,7 @@ def lane_gaps(samples: list[tuple[np.ndarray, np.ndarray, float]], lane_surface:
     surface, where no road edge crosses the gap. `samples`: per lane (points, unit tangents, half width)."""
     if s.lane_gap_fill_m <= 0 or lane_surface.is_empty or not samples:
         return []
-    from .drivable import boundary_segments  # the lane surface's outline, as the side detector sees it
-
-    border = boundary_segments(lane_surface)
+    border = boundary_segments(lane_surface)  # the lane surface's outline, as the side detector sees it
     if len(border) == 0:
         return []
     pts, tan, half, lane = stacked(samples)
