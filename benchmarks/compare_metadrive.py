@@ -5,11 +5,12 @@ throttle) and `drift` (the same with a small constant steer to the left). Per ep
 route completion (RC), length and reward on both sides, then the agreement: the share of episodes whose
 success and out-of-road flags agree, and the share whose RC is within 0.1.
 
-MetaDrive runs in its own venv (../shared/tools/metadrive_peer/setup.sh DIR) as a subprocess with an
-argument list (no shell). The ScenarioNet files are linked one per temporary folder (MetaDrive needs a
+MetaDrive runs in its own venv (../shared/tools/metadrive_peer/setup.sh .peers/metadrive) as a subprocess with an
+argument list (no shell); its Python is `--metadrive-python`, else $SRPL_METADRIVE_PYTHON, else the git-ignored
+.peers/metadrive/venv. The ScenarioNet files are linked one per temporary folder (MetaDrive needs a
 dataset summary beside them; ../shared stays untouched).
 
-    python benchmarks/compare_metadrive.py --peer /work/metadrive_peer/venv/bin/python
+    python benchmarks/compare_metadrive.py [--metadrive-python PATH]
 """
 
 from __future__ import annotations
@@ -102,7 +103,8 @@ def run_metadrive(peer: str, files: list[Path], policies: list[str], horizons: d
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--peer", default="/work/metadrive_peer/venv/bin/python", help="the MetaDrive venv's python")
+    ap.add_argument("--metadrive-python", "--peer", dest="peer", metavar="PATH", default=None,
+                    help="the MetaDrive venv's python (default: $SRPL_METADRIVE_PYTHON, else .peers/metadrive/venv)")
     ap.add_argument("--data", nargs="+", default=[str(SHARED / "scenarios" / "womd_scenarionet"),
                                                   str(SHARED / "scenarios" / "nuscenes_scenarionet")])
     ap.add_argument("--policies", nargs="+", default=["expert", "straight", "drift"])
@@ -110,6 +112,13 @@ def main() -> int:
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
+    from srpl_sumo.utils.peers import peer_python
+
+    try:
+        args.peer = str(peer_python("metadrive", args.peer))
+    except FileNotFoundError as exc:
+        print(f"compare_metadrive: {exc}", file=sys.stderr)
+        return 2
     files = sorted(f for d in args.data for f in Path(d).glob("sd_*.pkl"))
     if not files:
         print(f"{args.data}: no ScenarioNet files (sd_*.pkl)")

@@ -1,13 +1,14 @@
 """srpl-sumo's learners beside OmniSafe 0.5.0's, on the same small CMDP, same steps, same seeds.
 
     python benchmarks/compare_omnisafe.py [--seeds 3] [--epochs 10] [--steps-per-epoch 500] [--jobs 2]
-                                          [--peer /work/omnisafe_peer] [--out reports/omnisafe_compare]
+                                          [--omnisafe-python PATH] [--out reports/omnisafe_compare]
 
 The CMDP is the toy hazard env (`srpl_sumo.algos.toy_env.ToyHazardEnv`), defined once: this project trains
 on it through Gymnasium (`srpl_sumo/ToyHazard-v0`), OmniSafe through its CMDP registry
 (`srpl_sumo.integrations.omnisafe`, `SRPLToyHazard-v0`). Both sides use their own defaults (this project's
 are OmniSafe's yaml values) with the shared settings in `SHARED`. OmniSafe runs in its own venv
-(benchmarks/omnisafe_peer/setup.sh) as a subprocess per run; runs are `--jobs` at a time, resumable (a run
+(benchmarks/omnisafe_peer/setup.sh; its Python is `--omnisafe-python`, else $SRPL_OMNISAFE_PYTHON, else the
+git-ignored .peers/omnisafe/venv) as a subprocess per run; runs are `--jobs` at a time, resumable (a run
 whose curve.json exists is not run again). Then the one-update check (same weights, same batch, both
 updates, parameters compared to 1e-5: benchmarks/omnisafe_peer/one_update.py).
 
@@ -36,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from srpl_sumo.algos import ALGORITHMS, CONSTRAINED, TOY_ENV_ID
 from srpl_sumo.utils.io import atomic_write_json, atomic_write_text
+from srpl_sumo.utils.peers import peer_python
 
 SHARED = {"hidden": [64, 64], "cost_limit": 2.5, "env_kwargs": {"hazard_prob": 0.5, "max_steps": 20}}
 """Settings both libraries get (the rest are each library's defaults): OmniSafe's default network size for
@@ -66,7 +68,7 @@ def _ours(settings: dict, out: Path) -> None:
 def _command(lib: str, settings: dict, out: Path, peer: Path) -> list[str]:
     if lib == "srpl_sumo":
         return [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(settings), str(out)]
-    return [str(peer / "bin" / "python"), str(ROOT / "benchmarks" / "omnisafe_peer" / "run_omnisafe.py"),
+    return [str(peer), str(ROOT / "benchmarks" / "omnisafe_peer" / "run_omnisafe.py"),
             json.dumps({**settings, "algo": ALGORITHMS[settings["name"]].label}), str(out)]
 
 
@@ -176,7 +178,7 @@ def _one_update(peer: Path, out: Path) -> list[dict]:
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     path = out / "one_update.json"
     if not path.exists():
-        subprocess.run([str(peer / "bin" / "python"), str(ROOT / "benchmarks" / "omnisafe_peer" / "one_update.py"),
+        subprocess.run([str(peer), str(ROOT / "benchmarks" / "omnisafe_peer" / "one_update.py"),
                         "--out", str(path)], env=env, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     return json.loads(path.read_text())
 
@@ -188,16 +190,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps-per-epoch", type=int, default=500, help="a multiple of the 20-step episode")
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (0: only summarise the runs already done)")
     p.add_argument("--reverse", action="store_true", help="take the runs in reverse order (a second driver)")
-    p.add_argument("--peer", type=Path, default=Path(os.environ.get("OMNISAFE_PEER", "/work/omnisafe_peer")))
+    p.add_argument("--omnisafe-python", metavar="PATH", default=None,
+                   help="the OmniSafe venv's python (default: $SRPL_OMNISAFE_PYTHON, else .peers/omnisafe/venv)")
     p.add_argument("--out", type=Path, default=ROOT / "reports" / "omnisafe_compare")
     p.add_argument("--worker", nargs=2, metavar=("SETTINGS", "OUT"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
         _ours(json.loads(args.worker[0]), Path(args.worker[1]))
         return 0
-    if not (args.peer / "bin" / "python").exists():
-        print(f"compare_omnisafe: {args.peer}: no OmniSafe venv (run benchmarks/omnisafe_peer/setup.sh)",
-              file=sys.stderr)
+    try:
+        args.peer = peer_python("omnisafe", args.omnisafe_python)
+    except FileNotFoundError as exc:
+        print(f"compare_omnisafe: {exc} (benchmarks/omnisafe_peer/setup.sh builds it)", file=sys.stderr)
         return 2
     base = {**SHARED, "epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch}
     tag = f"e{args.epochs}x{args.steps_per_epoch}"

@@ -5,16 +5,21 @@ policy slows the ego to a halt, and a policy that starts there can learn to stan
 default main job, measured"). This measures whether MetaDrive's vehicle does the same, on the same
 ScenarioNet files, without traffic.
 
-Run it with the MetaDrive peer venv's python (../shared/tools/metadrive_peer/setup.sh). DIR is a folder of
-ScenarioNet files with MetaDrive's dataset summary beside them (mksummary.py in the same folder):
+It runs in the MetaDrive peer venv (../shared/tools/metadrive_peer/setup.sh .peers/metadrive); started with
+another Python, it runs itself again with the peer's (`--metadrive-python`, else $SRPL_METADRIVE_PYTHON, else
+the git-ignored .peers/metadrive/venv). DIR is a folder of ScenarioNet files with MetaDrive's dataset summary
+beside them (mksummary.py in the same folder):
 
-    /work/metadrive_peer/venv/bin/python benchmarks/metadrive_longitudinal.py DIR --scenarios 5
+    python benchmarks/metadrive_longitudinal.py DIR --scenarios 5
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -28,12 +33,30 @@ def here_mean_accel(std: float, rng: np.random.Generator, n: int = 200_000) -> f
     return float(np.mean(np.where(a >= 0, a * HERE_ACCEL, a * HERE_BRAKE)))
 
 
+def _in_peer(explicit: str | None) -> int:
+    """Run this script again with the MetaDrive peer's Python (same arguments, an argument list)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from srpl_sumo.utils.peers import peer_python
+
+    try:
+        peer = peer_python("metadrive", explicit)
+    except FileNotFoundError as exc:
+        print(f"metadrive_longitudinal: {exc}", file=sys.stderr)
+        return 2
+    return subprocess.run([str(peer), str(Path(__file__).resolve()), *sys.argv[1:]], check=False).returncode
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("data", help="ScenarioNet folder with dataset_summary.pkl")
     p.add_argument("--scenarios", type=int, default=5)
+    p.add_argument("--metadrive-python", metavar="PATH", default=None,
+                   help="the MetaDrive venv's python, used when this one has no metadrive")
     args = p.parse_args()
-    from metadrive.envs.scenario_env import ScenarioEnv
+    try:
+        from metadrive.envs.scenario_env import ScenarioEnv
+    except ImportError:
+        return _in_peer(args.metadrive_python)
 
     env = ScenarioEnv({"use_render": False, "data_directory": args.data, "num_scenarios": args.scenarios,
                        "no_traffic": True, "log_level": 50, "horizon": 1000})

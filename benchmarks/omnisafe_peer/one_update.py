@@ -1,7 +1,7 @@
 """One update, two libraries: the same initial weights and the same batch through OmniSafe 0.5.0's update and
 srpl-sumo's, then every parameter compared. Runs in the OmniSafe peer venv (it imports both libraries):
 
-    PYTHONPATH=. /work/omnisafe_peer/bin/python benchmarks/omnisafe_peer/one_update.py [--out result.json]
+    PYTHONPATH=. .peers/omnisafe/venv/bin/python benchmarks/omnisafe_peer/one_update.py [--out result.json]
 
 A full-batch minibatch and one pass make the update independent of either library's shuffling. Jc is put
 into OmniSafe's Metrics/EpCost window and passed to ours. CPO runs with Jc below and above the limit, once

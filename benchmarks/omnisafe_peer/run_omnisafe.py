@@ -1,6 +1,7 @@
-"""One OmniSafe 0.5.0 training run on the toy CMDP, for benchmarks/compare_omnisafe.py (runs in the peer venv).
+"""One OmniSafe 0.5.0 training run on the toy CMDP, for benchmarks/compare_omnisafe.py (runs in the peer venv:
+$SRPL_OMNISAFE_PYTHON or the git-ignored .peers/omnisafe/venv; compare_omnisafe.py starts it).
 
-    PYTHONPATH=. /work/omnisafe_peer/bin/python benchmarks/omnisafe_peer/run_omnisafe.py SETTINGS_JSON OUT_DIR
+    PYTHONPATH=. .peers/omnisafe/venv/bin/python benchmarks/omnisafe_peer/run_omnisafe.py SETTINGS_JSON OUT_DIR
 
 SETTINGS_JSON holds algo (OmniSafe's name), seed, epochs, steps_per_epoch, hidden, cost_limit, env_kwargs.
 Writes OUT_DIR/curve.json: per epoch the env steps and OmniSafe's Metrics/EpRet and Metrics/EpCost.
@@ -59,4 +60,7 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
+    if len(sys.argv) != 3 or sys.argv[1] in ("-h", "--help"):
+        print(__doc__)
+        sys.exit(0 if sys.argv[1:2] in (["-h"], ["--help"]) else 2)
     sys.exit(main(sys.argv[1:]))

@@ -3,10 +3,12 @@
 # It installs on Python 3.10 with numpy < 2 (about 6 GB with its torch). srpl_sumo's own runtime
 # dependencies are added without their resolver (OmniSafe pins gymnasium 0.28; srpl_sumo's env runs on it),
 # and srpl_sumo itself is used from the checkout through PYTHONPATH.
-#   usage: benchmarks/omnisafe_peer/setup.sh [VENV_DIR]      (default /work/omnisafe_peer or $OMNISAFE_PEER)
+#   usage: benchmarks/omnisafe_peer/setup.sh [DIR]   (default .peers/omnisafe, git-ignored): a venv DIR/venv.
+#   The scripts then find DIR/venv/bin/python when DIR is .peers/omnisafe; elsewhere set
+#   SRPL_OMNISAFE_PYTHON=DIR/venv/bin/python or pass --omnisafe-python. Python 3.10: $PYTHON310 (default python3.10).
 set -euo pipefail
-VENV="${1:-${OMNISAFE_PEER:-/work/omnisafe_peer}}"
-PY310="${PYTHON310:-$HOME/.pyenv/versions/3.10.13/bin/python}"
+VENV="${1:-.peers/omnisafe}/venv"
+PY310="${PYTHON310:-python3.10}"
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY310" -m venv "$VENV"
 fi

@@ -2,7 +2,7 @@
 adapter `srpl_sumo.integrations.omnisafe` (`SRPLSumo-v0`). A check the lead runs by hand in the peer venv
 (not in CI, which stays on Python 3.11 without OmniSafe):
 
-    PYTHONPATH=. /work/omnisafe_peer/bin/python benchmarks/omnisafe_peer/train_driving.py \
+    PYTHONPATH=. .peers/omnisafe/venv/bin/python benchmarks/omnisafe_peer/train_driving.py \
         [--algo PPOLag] [--scenarios ../shared/scenarios/womd_scenarionet] [--epochs 2] [--steps-per-epoch 256]
 
 Prints OmniSafe's per-epoch EpRet / EpCost / EpLen and exits non-zero unless every epoch was logged with
