@@ -61,6 +61,6 @@ def main(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     if len(sys.argv) != 3 or sys.argv[1] in ("-h", "--help"):
-        print(__doc__)
+        print("usage: run_omnisafe.py SETTINGS_JSON OUT_DIR\n\n" + __doc__)
         sys.exit(0 if sys.argv[1:2] in (["-h"], ["--help"]) else 2)
     sys.exit(main(sys.argv[1:]))
