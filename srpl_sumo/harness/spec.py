@@ -25,7 +25,9 @@ ALL_ALGOS = CONSTRAINED
 SYNTHETIC_FLAVOURS = {"womd": "womd-like", "nuplan": "nuplan-like"}
 """Synthetic stand-in for each dataset key."""
 DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan"}
-"""Display names used in the tables."""
+"""Display names used in the tables, for user data of each key."""
+SYNTHETIC_TITLES = {"womd": "synthetic WOMD-like", "nuplan": "synthetic nuPlan-like"}
+"""Display names of the generated stand-ins: tables, plots, the index and CSVs never call generated data 'WOMD'."""
 
 
 @dataclass(frozen=True)
@@ -47,6 +49,8 @@ class DatasetSpec:
 
     @property
     def title(self) -> str:
+        if self.synthetic:
+            return SYNTHETIC_TITLES.get(self.key, f"synthetic {self.key}")
         return DATASET_TITLES.get(self.key, self.key)
 
     @property

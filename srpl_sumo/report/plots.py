@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib.ticker import FuncFormatter
 import numpy as np
 import pandas as pd
 
@@ -62,6 +63,15 @@ def save_figure(fig: plt.Figure, out_stem: Path) -> list[Path]:
     return paths
 
 
+def step_label(steps: float, _pos: object = None) -> str:
+    """Environment steps as a short tick label: 750, 75k, 1.25M (long plain numbers run into each other)."""
+    steps = float(steps)
+    for scale, unit in ((1e6, "M"), (1e3, "k")):
+        if abs(steps) >= scale:
+            return f"{steps / scale:.3g}{unit}"
+    return f"{steps:.0f}"
+
+
 def _mean_spread(curves: Sequence[pd.DataFrame], column: str, grid: np.ndarray) -> tuple[np.ndarray, ...]:
     ys = np.stack([np.interp(grid, c["step"].to_numpy(float), c[column].to_numpy(float)) for c in curves])
     return ys.mean(axis=0), ys.min(axis=0), ys.max(axis=0)
@@ -90,6 +100,8 @@ def plot_training_curves(curves: Mapping[tuple[str, bool], Sequence[pd.DataFrame
                     ax.fill_between(grid, low, high, color=style["color"], alpha=0.2, linewidth=0)
         axes[0, j].set_title(ALGO_LABELS.get(algo, algo))
         axes[1, j].set_xlabel("environment steps")
+        for i in (0, 1):
+            axes[i, j].xaxis.set_major_formatter(FuncFormatter(step_label))
         axes[0, j].legend(fontsize=7)
     axes[0, 0].set_ylabel("episode return")
     axes[1, 0].set_ylabel("episode cost")

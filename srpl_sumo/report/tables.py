@@ -42,7 +42,7 @@ class TableBlock:
     """One environment (Table I) or transfer direction (Table II): summaries of every column."""
 
     title: str
-    """Row-group title, e.g. 'WOMD' or 'NuPlan -> WOMD' ('->' renders as an arrow)."""
+    """Row-group title, e.g. 'synthetic WOMD-like' or 'NuPlan -> WOMD' ('->' renders as an arrow)."""
     expert: pd.DataFrame | None
     """`summarise_episodes` of the Expert on the evaluation set (None: column left empty)."""
     agents: Mapping[tuple[str, bool], pd.DataFrame]

@@ -137,12 +137,14 @@ def test_an_evaluation_only_dataset_reports_zero_shot_transfer_only(reference, t
     build_report(spec, run)
     table_i = pd.read_csv(run / "tables" / "table_i_in_distribution.csv")
     table_ii = pd.read_csv(run / "tables" / "table_ii_cross_dataset.csv")
-    assert set(table_i.iloc[:, 0]) == {"WOMD"} and set(table_ii.iloc[:, 0]) == {"WOMD -> NuPlan"}
+    assert set(table_i.iloc[:, 0]) == {"synthetic WOMD-like"}  # generated data is never called "WOMD"
+    assert set(table_ii.iloc[:, 0]) == {"synthetic WOMD-like -> synthetic nuPlan-like"}
     assert table_ii[table_ii.column == "Expert"]["mean"].notna().all()
     assert not (run / "plots" / "training_nuplan.png").exists() and (run / "plots" / "training_womd.png").exists()
     index = (run / "index.md").read_text()
     assert "agents' validation SR (Table I, 2 agent x dataset cells)" in index
     assert "evaluated only (no agent trains on it" in index
+    assert "synthetic nuPlan-like" in index
     episodes = pd.read_csv(run / "tables" / "episodes.csv")
     assert set(episodes[episodes.agent == "Expert"]["eval_dataset"]) == {"womd", "nuplan"}
     assert set(episodes[episodes.agent != "Expert"]["train_dataset"]) == {"womd"}
