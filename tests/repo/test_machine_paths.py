@@ -49,6 +49,8 @@ def test_no_tracked_file_names_a_machine_path():
     for path in files:
         if not path.is_file():
             continue  # deleted in the working tree
+        if path == Path(__file__).resolve():
+            continue  # its examples are the cases the two tests below check
         data = path.read_bytes()
         if b"\0" in data[:8192]:
             continue
