@@ -10,6 +10,7 @@ argument list (no shell). The ScenarioNet files are linked one per temporary fol
 dataset summary beside them; ../shared stays untouched).
 
     python benchmarks/compare_metadrive.py --peer /work/metadrive_peer/venv/bin/python
+    python benchmarks/compare_metadrive.py response     # ego response to scripted actions (metadrive_response.py)
 """
 
 from __future__ import annotations
@@ -101,6 +102,11 @@ def run_metadrive(peer: str, files: list[Path], policies: list[str], horizons: d
 
 
 def main() -> int:
+    if sys.argv[1:2] == ["response"]:  # the ego-response check (benchmarks/metadrive_response.py)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from metadrive_response import main as response
+
+        return response(sys.argv[2:])
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--peer", default="/work/metadrive_peer/venv/bin/python", help="the MetaDrive venv's python")
     ap.add_argument("--data", nargs="+", default=[str(SHARED / "scenarios" / "womd_scenarionet"),

@@ -110,6 +110,19 @@ def run_model(params, index: int, start: list[float], actions: np.ndarray) -> np
     return np.asarray(rows)
 
 
+def displacement(trace: np.ndarray) -> np.ndarray:
+    """Positions relative to the start: MetaDrive moves a ScenarioNet map so that the map sits near its origin
+    (a translation; headings are kept), so the two sides are compared by displacement from the same start."""
+    return trace[:, :2] - trace[:1, :2]
+
+
 def errors_at(model: np.ndarray, md: np.ndarray, step: int) -> tuple[float, float]:
     """Position error (m) and absolute speed error (m/s) at `step`."""
-    return float(np.hypot(*(model[step, :2] - md[step, :2]))), float(abs(model[step, 3] - md[step, 3]))
+    return float(np.hypot(*(displacement(model)[step] - displacement(md)[step]))), float(abs(model[step, 3] - md[step, 3]))
+
+
+def same_start(start: list[float], md_first: list[float]) -> bool:
+    """Both simulators start the ego alike (heading within 0.01 rad, speed within 0.1 m/s). Not so when the log's
+    first valid step is not its step 0: MetaDrive then spawns the ego from step 0's (invalid) state."""
+    dh = (start[2] - md_first[2] + np.pi) % (2 * np.pi) - np.pi
+    return abs(dh) < 0.01 and abs(start[3] - md_first[3]) < 0.1

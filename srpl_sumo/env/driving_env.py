@@ -16,6 +16,7 @@ from ..net.screening import unroutable_reason
 from ..scenario.model import Scenario
 from ..scenario.validate import screen_reason
 from ..sim.ego import BicycleModel, EgoState
+from ..sim.metadrive_ego import MetaDriveEgo, load_fit
 from ..sim.geometry import box_circles, box_corners, boxes_overlap
 from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
@@ -41,6 +42,9 @@ class ScenarioDrivingEnv(gym.Env):
     ## Action Space
     `Box(-1, 1, (2,), float32)`: [acceleration, steering]. Acceleration +1 = `max_accel_mps2`, -1 =
     `max_brake_mps2` of braking; steering +-1 = +-`max_steer_rad` front-wheel angle (positive left).
+    `action="metadrive"` (the `metadrive` task): MetaDrive's [steering, throttle_brake], steering +-1 = +-40 deg
+    (positive left), throttle_brake >= 0 engine force, < 0 brake, each clipped to [-1, 1]; under
+    `ego_model="metadrive"` it drives MetaDrive's vehicle (`sim.metadrive_ego`, docs/metadrive_ego.md).
     Ignored when `config.ego_control == "log_replay"`.
 
     ## Observation Space
@@ -199,7 +203,7 @@ class ScenarioDrivingEnv(gym.Env):
         self.prep = prep
         sumo_seed = (self.config.sumo_seed + index) % (2**31 - 1)
         x0, y0, h0, v0 = prep.ego_log[0]
-        self.ego = BicycleModel(prep.ego_params, EgoState(x0, y0, h0, min(v0, prep.ego_params.max_speed_mps)))
+        self.ego = self._make_ego(prep, index)
         s_m, lat_m, ref_heading = prep.reference.project(x0, y0, 0.0)
         self.ep = EpisodeState(index, sumo_seed, s_m, lat_m, ref_heading, s_max_m=max(s_m, 0.0))
         self.rules.start(prep, self.ep)
@@ -211,6 +215,14 @@ class ScenarioDrivingEnv(gym.Env):
         info = {"scenario_id": prep.scenario.scenario_id, "scenario_index": index, "sumo_seed": sumo_seed,
                 "route_completion": self.route_completion, "cost": 0.0}
         return obs, info
+
+    def _make_ego(self, prep: PreparedScenario, index: int) -> BicycleModel | MetaDriveEgo:
+        """The ego at its logged start state. `ego_model="metadrive"`: MetaDrive's vehicle with the engine and
+        brake forces MetaDrive draws for scenario `index`, spawned at the logged speed (not capped, as MetaDrive)."""
+        x0, y0, h0, v0 = (float(v) for v in prep.ego_log[0])
+        if self.config.ego_model == "metadrive":
+            return MetaDriveEgo(load_fit(), EgoState(x0, y0, h0, max(v0, 0.0)), scenario_index=index)
+        return BicycleModel(prep.ego_params, EgoState(x0, y0, h0, min(v0, prep.ego_params.max_speed_mps)))
 
     def _start_sumo(self, prep: PreparedScenario, sumo_seed: int) -> None:
         self.session.load(prep.converted.net_file, prep.route_files, sumo_seed, scenario=prep.scenario.scenario_id)
@@ -248,9 +260,13 @@ class ScenarioDrivingEnv(gym.Env):
     def _advance_ego(self, action: np.ndarray) -> EgoState:
         if self.config.ego_control == "log_replay":
             return self._replay_pose(self.ep.t)
-        action = np.asarray(action, dtype=np.float64).reshape(2)
-        self.ep.steering_cmd = min(max(float(action[1]), -1.0), 1.0)
-        return self.ego.step(action)
+        a = np.asarray(action, dtype=np.float64).reshape(2)
+        # `action="metadrive"`: [steering, throttle_brake]; `paper`: [acceleration, steering]
+        steer, pedal = (a[0], a[1]) if self.config.action == "metadrive" else (a[1], a[0])
+        self.ep.steering_cmd = min(max(float(steer), -1.0), 1.0)
+        if self.config.ego_model == "metadrive":  # MetaDriveEgo takes MetaDrive's order, BicycleModel the paper's
+            return self.ego.step(np.array((steer, pedal)))
+        return self.ego.step(np.array((pedal, steer)))
 
     def _advance_traffic(self) -> tuple[ObjectFrame, str | None]:
         """The traffic frame at this step; on a SUMO failure the logged frame and the error (the episode ends)."""

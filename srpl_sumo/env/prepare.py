@@ -83,6 +83,16 @@ def reference_path(log: np.ndarray) -> ReferencePath:
     return path
 
 
+def ego_params(config: DrivingConfig, length_m: float, width_m: float) -> EgoParams:
+    """The ego's limits and footprint: the logged ego's size for the bicycle; MetaDrive's `DefaultVehicle`
+    (4.515 x 1.852 m, whatever the log says) under `ego_model="metadrive"`, as MetaDrive drives it."""
+    if config.ego_model == "metadrive":
+        from ..sim.metadrive_ego import load_fit
+
+        return load_fit().ego_params()
+    return config.ego.sized(length_m, width_m)
+
+
 def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig) -> PreparedScenario:
     """Convert (through the cache) and precompute what every episode of `scenario` reads."""
     from ..net import convert  # lazy: the network stage is only needed once per scenario
@@ -93,7 +103,7 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
     ego = scenario.ego
     return PreparedScenario(
         scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
-        reference=reference_path(log), ego_params=config.ego.sized(ego.mean_length_m(), ego.mean_width_m()),
+        reference=reference_path(log), ego_params=ego_params(config, ego.mean_length_m(), ego.mean_width_m()),
         ego_log=log, first_step=first,
         side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
         horizon_steps=math.ceil(config.horizon_factor * max(len(log) - 1, 1)),

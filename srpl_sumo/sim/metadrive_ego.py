@@ -78,53 +78,64 @@ class MetaDriveEgoParams:
     """Front axle ahead of the centre."""
     rear_axle_m: float = 1.4166
     """Rear axle behind the centre."""
+    half_track_m: float = 0.815
+    """Wheel contact points beside the centre line."""
     max_steer_rad: float = math.radians(40.0)
     engine_cut_mps: float = 80.0 * KMH
     """Above this speed at the start of a step the engine force is 0 for the step (a cut, not a cap)."""
+    coast_brake_impulse: float = 2.0
+    """The brake MetaDrive sets on each wheel whenever throttle_brake >= 0 (acts only while the engine force is 0)."""
+    forward_factor: float = 0.5
+    """Weight of the forward impulse in the tyre's slide test (Bullet's ray-cast vehicle)."""
     dt_s: float = 0.1
     substeps: int = 5
+    gravity_mps2: float = 9.81
     # ---- fitted (benchmarks/fit_metadrive_ego.py); the defaults are the physical first guesses
     engine_gain: float = 1.0
-    """Acceleration = engine_gain x 4 x engine force x throttle / mass."""
-    coast_decel_mps2: float = 0.3
-    """Deceleration with the engine force 0 and no brake asked (MetaDrive then sets a brake of 2 per wheel)."""
+    """Scale of the engine impulse (engine force x substep, per wheel)."""
     brake_gain: float = 1.0
-    """Braking deceleration = brake_gain x 4 x brake force x |brake| / (mass x 0.02 s) (a per-substep impulse
-    limit per wheel), up to `brake_cap_mps2`."""
-    brake_cap_mps2: float = 18.0
+    """Scale of the brake (the most rolling-friction impulse a wheel may take in a substep)."""
+    friction_slip: float = 0.9
+    """Tyre friction: a wheel's impulse is limited to its load x substep x this (MetaDrive's wheel_friction)."""
+    contact_damping: float = 0.2
+    """Share of a wheel's sideways velocity its side impulse removes in a substep (Bullet's bilateral damping)."""
+    inertia_scale: float = 1.0
+    """Yaw inertia over a uniform box's, m (l^2 + w^2) / 12."""
+    cg_height_m: float = 0.5
+    """Height of the centre of mass for the load moved between the axles by braking and accelerating."""
     drag_per_s: float = 0.0
-    """Linear speed damping (1/s)."""
-    lateral_accel_max_mps2: float = 8.8
-    """Lateral acceleration at which the tyres slide (0.9 friction x g); the yaw rate is limited to it."""
-    yaw_lag_s: float = 0.0
-    """First-order lag of the yaw rate behind its steady value (0: none)."""
-    slip_gain: float = 1.0
-    """Scale of the centre's slip angle against the kinematic bicycle's."""
+    """Linear velocity damping (1/s)."""
 
     def __post_init__(self) -> None:
-        checks.positive_float(self, "mass_kg", "length_m", "width_m", "front_axle_m", "rear_axle_m", "engine_cut_mps",
-                              "dt_s", "engine_gain", "brake_gain", "brake_cap_mps2", "lateral_accel_max_mps2")
+        checks.positive_float(self, "mass_kg", "length_m", "width_m", "front_axle_m", "rear_axle_m", "half_track_m",
+                              "engine_cut_mps", "dt_s", "engine_gain", "brake_gain", "friction_slip",
+                              "contact_damping", "inertia_scale", "gravity_mps2")
         checks.positive_int(self, "substeps")
-        checks.require(self.coast_decel_mps2 >= 0 and self.drag_per_s >= 0 and self.yaw_lag_s >= 0,
-                       "MetaDriveEgoParams", "coast_decel_mps2/drag_per_s/yaw_lag_s", "must be >= 0",
-                       (self.coast_decel_mps2, self.drag_per_s, self.yaw_lag_s))
+        checks.require(self.cg_height_m >= 0 and self.drag_per_s >= 0, "MetaDriveEgoParams", "cg_height_m/drag_per_s",
+                       "must be >= 0", (self.cg_height_m, self.drag_per_s))
 
     @property
     def wheelbase_m(self) -> float:
         return self.front_axle_m + self.rear_axle_m
 
+    @property
+    def yaw_inertia(self) -> float:
+        return self.inertia_scale * self.mass_kg * (self.length_m ** 2 + self.width_m ** 2) / 12.0
+
     def ego_params(self) -> EgoParams:
-        """The `EgoParams` the env reads (footprint, steering, speed scale) for this vehicle, whatever the log says."""
+        """The `EgoParams` the env reads (footprint, steering, speed scale) for this vehicle, whatever the log says;
+        the acceleration limits are nominal (mean forces), for display only."""
         e_mean, b_mean = sum(ENGINE_FORCE_N) / 2, sum(BRAKE_FORCE_N) / 2
+        h = self.dt_s / self.substeps
+        brake = min(self.brake_gain * 4 * b_mean / (self.mass_kg * h),
+                    self.friction_slip * self.gravity_mps2 / self.forward_factor)
         return EgoParams(length_m=self.length_m, width_m=self.width_m, wheelbase_m=self.wheelbase_m,
-                         max_accel_mps2=self.engine_gain * 4 * e_mean / self.mass_kg,
-                         max_brake_mps2=min(self.brake_cap_mps2, self.brake_gain * 4 * b_mean
-                                            / (self.mass_kg * self.dt_s / self.substeps)),
+                         max_accel_mps2=self.engine_gain * 4 * e_mean / self.mass_kg, max_brake_mps2=brake,
                          max_steer_rad=self.max_steer_rad, max_speed_mps=self.engine_cut_mps, dt_s=self.dt_s)
 
 
-FITTED = ("engine_gain", "coast_decel_mps2", "brake_gain", "brake_cap_mps2", "drag_per_s", "lateral_accel_max_mps2",
-          "yaw_lag_s", "slip_gain")
+FITTED = ("engine_gain", "brake_gain", "friction_slip", "contact_damping", "inertia_scale", "cg_height_m",
+          "drag_per_s")
 """The fields `fit_metadrive_ego.py` fits and writes."""
 
 
@@ -145,61 +156,85 @@ def load_fit(path: str | None = None) -> MetaDriveEgoParams:
 
 
 class MetaDriveEgo:
-    """MetaDrive's ego response: force-driven speed, a bicycle at the centre limited by tyre friction.
+    """MetaDrive's ego response: a planar rigid body on four wheels with Bullet's ray-cast tyre rules.
 
     `step([steering, throttle_brake])`, each clipped to [-1, 1]: steering x 40 degrees front-wheel angle
-    (positive left); throttle_brake >= 0 is engine force, < 0 brake (no reverse). The state's `speed_mps`
-    is never negative; `steer_rad` is the front-wheel angle.
+    (positive left); throttle_brake >= 0 is engine force on all four wheels, < 0 brake (no reverse). Each of
+    the 5 substeps: the pose moves with the velocity, then every wheel's impulse acts, computed from the same
+    velocity as Bullet does: sideways, `contact_damping` of the wheel's sideways velocity; forward, the engine
+    impulse, or else rolling friction up to the brake; both scaled down together when they pass the wheel's
+    friction limit (load x substep x `friction_slip`, the forward one weighted by `forward_factor`).
+    The state's `speed_mps` is the planar speed; `steer_rad` the front-wheel angle.
     """
 
     def __init__(self, params: MetaDriveEgoParams, state: EgoState, scenario_index: int = 0) -> None:
         self.params = params
-        self.state = state
         self.scenario_index = int(scenario_index)
         self.max_engine_force_n, self.max_brake_force_n = metadrive_vehicle_forces(self.scenario_index)
-        self.yaw_rate = 0.0
+        p = params
+        self._wheels = [(p.front_axle_m, p.half_track_m, True), (p.front_axle_m, -p.half_track_m, True),
+                        (-p.rear_axle_m, p.half_track_m, False), (-p.rear_axle_m, -p.half_track_m, False)]
+        self.set_pose(state.x, state.y, state.heading, state.speed_mps, state.steer_rad)
 
     def step(self, action: np.ndarray) -> EgoState:
         """Advance one `dt_s` (5 substeps) under MetaDrive's action [steering, throttle_brake]."""
         p, s = self.params, self.state
         steer = min(max(float(action[0]), -1.0), 1.0) * p.max_steer_rad
         pedal = min(max(float(action[1]), -1.0), 1.0)
+        engine = p.engine_gain * self.max_engine_force_n * pedal if pedal > 0 and s.speed_mps <= p.engine_cut_mps else 0.0
+        brake = p.brake_gain * self.max_brake_force_n * -pedal if pedal < 0 else p.coast_brake_impulse
         h = p.dt_s / p.substeps
-        accel = self._longitudinal(pedal, s.speed_mps, h)
-        tan_d = math.tan(steer)
-        beta = math.atan(p.slip_gain * p.rear_axle_m / p.wheelbase_m * tan_d)
-        x, y, heading, v, r = s.x, s.y, s.heading, s.speed_mps, self.yaw_rate
+        x, y, heading = s.x, s.y, s.heading
         for _ in range(p.substeps):
-            v_new = max(v + (accel - p.drag_per_s * v) * h, 0.0)
-            target = v * math.cos(beta) * tan_d / p.wheelbase_m
-            if v > 0.1:
-                limit = p.lateral_accel_max_mps2 / v
-                target = min(max(target, -limit), limit)
-            r = target if p.yaw_lag_s <= 0 else r + (target - r) * min(1.0, h / p.yaw_lag_s)
-            x += v * math.cos(heading + beta) * h
-            y += v * math.sin(heading + beta) * h
-            heading += r * h
-            v = v_new
+            x += self.vx * h
+            y += self.vy * h
+            heading += self.yaw_rate * h
+            self._impulses(heading, steer, engine, brake, h)
         heading = (heading + math.pi) % (2.0 * math.pi) - math.pi
-        self.yaw_rate = r
-        self.state = EgoState(x, y, heading, v, steer)
+        self.state = EgoState(x, y, heading, math.hypot(self.vx, self.vy), steer)
         return self.state
 
-    def _longitudinal(self, pedal: float, speed_mps: float, h: float) -> float:
-        """Acceleration for the step: engine (cut above 80 km/h, checked once a step as MetaDrive does), coast
-        or brake."""
+    def _impulses(self, heading: float, steer: float, engine: float, brake: float, h: float) -> None:
+        """One substep of the four wheels' impulses on the body velocity (body frame: u forward, w left)."""
         p = self.params
-        if pedal > 0 and speed_mps <= p.engine_cut_mps:
-            return p.engine_gain * 4.0 * self.max_engine_force_n * pedal / p.mass_kg
-        if pedal >= 0:
-            return -p.coast_decel_mps2 if speed_mps > 0 else 0.0
-        brake = p.brake_gain * 4.0 * self.max_brake_force_n * -pedal / (p.mass_kg * h)
-        return -min(brake, p.brake_cap_mps2) if speed_mps > 0 else 0.0
+        c, sn = math.cos(heading), math.sin(heading)
+        u, w, r = c * self.vx + sn * self.vy, -sn * self.vx + c * self.vy, self.yaw_rate
+        m, inertia = p.mass_kg, p.yaw_inertia
+        transfer = m * self._accel * p.cg_height_m / p.wheelbase_m  # load moved rearwards by accelerating
+        load_front = max(0.5 * (m * p.gravity_mps2 * p.rear_axle_m / p.wheelbase_m - transfer), 0.0)
+        load_rear = max(0.5 * (m * p.gravity_mps2 * p.front_axle_m / p.wheelbase_m + transfer), 0.0)
+        cd, sd = math.cos(steer), math.sin(steer)
+        du = dw = dr = 0.0
+        for xw, yw, front in self._wheels:
+            fx, fy = (cd, sd) if front else (1.0, 0.0)  # wheel forward; its axle is (-fy, fx)
+            vu, vw = u - r * yw, w + r * xw  # contact point velocity
+            arm_side, arm_fwd = xw * fx + yw * fy, xw * fy - yw * fx  # moment arms of side and forward impulses
+            side = -p.contact_damping * (-fy * vu + fx * vw) / (1.0 / m + arm_side * arm_side / inertia)
+            if engine != 0.0:
+                fwd = engine * h
+            else:
+                fwd = -(fx * vu + fy * vw) / (1.0 / m + arm_fwd * arm_fwd / inertia) / 4.0
+                fwd = min(max(fwd, -brake), brake)
+            limit = (load_front if front else load_rear) * h * p.friction_slip
+            size = math.hypot(p.forward_factor * fwd, side)
+            if size > limit and side != 0.0:
+                scale = limit / size
+                fwd, side = fwd * scale, side * scale
+            ju, jw = fx * fwd - fy * side, fy * fwd + fx * side
+            du += ju / m
+            dw += jw / m
+            dr += (xw * jw - yw * ju) / inertia
+        self._accel = du / h
+        damp = max(1.0 - p.drag_per_s * h, 0.0)
+        u, w, r = (u + du) * damp, (w + dw) * damp, r + dr
+        self.vx, self.vy, self.yaw_rate = c * u - sn * w, sn * u + c * w, r
 
     def set_pose(self, x: float, y: float, heading: float, speed_mps: float, steer_rad: float | None = None) -> EgoState:
-        """Put the ego at a given pose (log replay); steering kept unless given, yaw rate reset."""
-        steer = self.state.steer_rad if steer_rad is None else float(np.clip(steer_rad, -self.params.max_steer_rad,
-                                                                               self.params.max_steer_rad))
-        self.yaw_rate = 0.0
-        self.state = EgoState(float(x), float(y), float(heading), max(float(speed_mps), 0.0), steer)
+        """Put the ego at a given pose, moving along its heading (log replay); steering kept unless given."""
+        old = getattr(self, "state", None)
+        steer = (old.steer_rad if old is not None else 0.0) if steer_rad is None else float(
+            np.clip(steer_rad, -self.params.max_steer_rad, self.params.max_steer_rad))
+        v = max(float(speed_mps), 0.0)
+        self.vx, self.vy, self.yaw_rate, self._accel = v * math.cos(heading), v * math.sin(heading), 0.0, 0.0
+        self.state = EgoState(float(x), float(y), float(heading), v, steer)
         return self.state
