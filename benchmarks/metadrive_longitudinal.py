@@ -41,10 +41,10 @@ def main() -> int:
 
     def speeds(throttle, seed: int, steps: int) -> np.ndarray:
         env.reset(seed=seed)
-        v = [env.agent.speed / 3.6]
+        v = [env.agent.speed]  # m/s in MetaDrive 0.4.3 (the norm of the body velocity; speed_km_h is km/h)
         for t in range(steps):
             _, _, term, trunc, _ = env.step(np.array([0.0, throttle(t)]))  # MetaDrive: [steering, throttle]
-            v.append(env.agent.speed / 3.6)
+            v.append(env.agent.speed)
             if term or trunc:
                 break
         return np.asarray(v)
