@@ -9,7 +9,7 @@ constants are written with this command line to `srpl_sumo/sim/metadrive_ego_fit
 Fit scenes: the first `--scenes` driving scenes of ../shared/scenarios_extra/womd_gpudrive (the check,
 `compare_metadrive.py response`, uses other scenes and other random sequences).
 
-    python benchmarks/fit_metadrive_ego.py --scenes 12
+    python benchmarks/fit_metadrive_ego.py             # MetaDrive traces on 14 scenes, then the fit
     python benchmarks/fit_metadrive_ego.py --reuse      # refit from the traces kept in runs/
 """
 
@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from metadrive_ego_runs import ROOT, SHARED, STEPS, build_folder, displacement, errors_at, run_metadrive, run_model, \
     same_start, scene_files, sequences  # noqa: E402
+from srpl_sumo.sim.metadrive_ego import FITTED  # noqa: E402
 
 FIT_SEED = 1000
 """Random sequences of fit scene i come from seed FIT_SEED + i (the check uses other seeds)."""
@@ -75,9 +76,8 @@ def residuals(values: np.ndarray, base, traces: list[dict]) -> np.ndarray:
     return np.concatenate(out)
 
 
-FIT_NAMES = ("engine_gain", "brake_gain", "friction_slip", "contact_damping", "inertia_scale", "cg_height_m",
-             "drag_per_s")
-BOUNDS = ([0.5, 0.3, 0.3, 0.02, 0.2, 0.0, 0.0], [1.5, 2.0, 2.0, 1.0, 5.0, 2.0, 0.5])
+FIT_NAMES = FITTED
+BOUNDS = ([0.5, 0.3, 0.3, 0.02, 0.2, 0.0, 0.0, 0.0], [1.5, 2.0, 2.0, 1.0, 5.0, 2.0, 0.5, 0.5])
 
 
 def fit(traces: list[dict]):
@@ -86,9 +86,9 @@ def fit(traces: list[dict]):
     from srpl_sumo.sim.metadrive_ego import MetaDriveEgoParams
 
     base = MetaDriveEgoParams()
-    x0 = np.array([getattr(base, n) for n in FIT_NAMES])
+    x0 = np.clip([getattr(base, n) for n in FIT_NAMES], BOUNDS[0], BOUNDS[1]) + 1e-3
     result = least_squares(residuals, x0, bounds=BOUNDS, args=(base, traces), diff_step=1e-3, x_scale="jac",
-                           loss="soft_l1", f_scale=0.5, max_nfev=200)  # robust: a few sliding runs must not rule
+                           loss="soft_l1", f_scale=0.5, max_nfev=40)  # robust: a few sliding runs must not rule
     return dataclasses.replace(base, **dict(zip(FIT_NAMES, map(float, result.x)))), result
 
 
@@ -122,7 +122,7 @@ def main() -> int:
     ap.add_argument("--metadrive-python", default=None, help="the MetaDrive venv's python (else SRPL_METADRIVE_PYTHON "
                                                             "or .peers/metadrive)")
     ap.add_argument("--data", nargs="+", default=[str(SHARED / "scenarios_extra" / "womd_gpudrive")])
-    ap.add_argument("--scenes", type=int, default=12, help="the first N scene files of --data")
+    ap.add_argument("--scenes", type=int, default=14, help="the first N scene files of --data")
     ap.add_argument("--reuse", action="store_true", help=f"refit from the traces kept at {TRACES}")
     ap.add_argument("--out", default=str(ROOT / "srpl_sumo" / "sim" / "metadrive_ego_fit.json"))
     args = ap.parse_args()

@@ -8,7 +8,8 @@ the median position and speed error after 3 s, then over the constant and the ra
 median position error <= 0.5 m and speed error <= 0.3 m/s); written: one CSV row per run.
 
 Check scenes (none used by the fit): the ScenarioNet pickles of ../shared/scenarios/{womd,nuscenes}_scenarionet
-and ../shared/scenarios_extra/womd_scenarionet_20s, and the GPUDrive JSON scenes of ../shared/scenarios/womd_gpudrive;
+and ../shared/scenarios_extra/womd_scenarionet_20s, the GPUDrive JSON scenes of ../shared/scenarios/womd_gpudrive and the WOMD TFRecord scene of
+../shared/scenarios_extra/womd_tfrecord (a parked ego is screened out);
 random sequences of check scene i come from seed 2000 + i (the fit's from 1000 + i).
 
     python benchmarks/compare_metadrive.py response [--csv reports/metadrive_response.csv]
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -29,37 +31,49 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from metadrive_ego_runs import CONSTANT, ROOT, SHARED, STEPS, build_folder, errors_at, run_metadrive, run_model, \
-    scene_files, sequences  # noqa: E402
+    same_start, scene_files, sequences  # noqa: E402
 
 CHECK_SEED = 2000
+TRACES = ROOT / "runs" / "metadrive_response_traces.json"
 POSITION_BOUND_M, SPEED_BOUND_MPS = 0.5, 0.3
 DATA = [SHARED / "scenarios" / "womd_scenarionet", SHARED / "scenarios" / "nuscenes_scenarionet",
-        SHARED / "scenarios_extra" / "womd_scenarionet_20s", SHARED / "scenarios" / "womd_gpudrive"]
+        SHARED / "scenarios_extra" / "womd_scenarionet_20s", SHARED / "scenarios" / "womd_gpudrive",
+        SHARED / "scenarios_extra" / "womd_tfrecord"]
 
 
-def compare(peer: str, files: list[Path], steps: int) -> list[dict]:
-    """One row per (scene, sequence): errors after `steps`, and whether both drew the same forces."""
-    from srpl_sumo.sim.metadrive_ego import load_fit, metadrive_vehicle_forces
-
-    params = load_fit()
+def drive_metadrive(peer: str, files: list[Path], steps: int) -> list[dict]:
+    """MetaDrive's traces of every check sequence on every check scene, each with its scene's logged start."""
     with tempfile.TemporaryDirectory(prefix="md_ego_check_") as tmp:
         folder = Path(tmp) / "scenes"
         scenes = build_folder(files, folder, peer)
         seqs = [sequences(CHECK_SEED + i, steps) for i in range(len(scenes))]
         runs = [{"name": name, "seed": i, "actions": a.tolist()} for i, s in enumerate(seqs) for name, a in s.items()]
         traces = run_metadrive(peer, folder, len(scenes), runs)
+    return [{**t, "file": scenes[t["seed"]]["file"], "start": scenes[t["seed"]]["start"],
+             "actions": seqs[t["seed"]][t["name"]].tolist()} for t in traces]
+
+
+def compare(traces: list[dict], steps: int) -> list[dict]:
+    """One row per (scene, sequence): errors after `steps`, and whether both drew the same forces. Runs whose
+    start states differ (`same_start`) are reported and left out."""
+    from srpl_sumo.sim.metadrive_ego import load_fit, metadrive_vehicle_forces
+
+    params = load_fit()
     rows = []
     for t in traces:
-        scene = scenes[t["seed"]]
         if "error" in t:
-            print(f"MetaDrive failed: {scene['file']}: {t['name']}: {t['error']}", file=sys.stderr)
+            print(f"MetaDrive failed: {t['file']}: {t['name']}: {t['error']}", file=sys.stderr)
             continue
-        model = run_model(params, t["seed"], scene["start"], seqs[t["seed"]][t["name"]])
+        if not same_start(t["start"], t["trace"][0]):
+            print(f"left out: {t['file']}: {t['name']}: MetaDrive starts the ego at heading/speed "
+                  f"{t['trace'][0][2:]}, the log's first valid step at {t['start'][2:]}", file=sys.stderr)
+            continue
+        model = run_model(params, t["seed"], t["start"], np.asarray(t["actions"]))
         pos, speed = errors_at(model, np.asarray(t["trace"]), steps)
         engine, brake = metadrive_vehicle_forces(t["seed"])
-        rows.append({"scene": Path(scene["file"]).name, "scenario_index": t["seed"], "sequence": t["name"],
+        rows.append({"scene": Path(t["file"]).name, "scenario_index": t["seed"], "sequence": t["name"],
                      "kind": "constant" if t["name"] in CONSTANT else "random", "position_error_m": round(pos, 4),
-                     "speed_error_mps": round(speed, 4), "start_speed_mps": round(scene["start"][3], 3),
+                     "speed_error_mps": round(speed, 4), "start_speed_mps": round(t["start"][3], 3),
                      "metadrive_speed_mps": round(t["trace"][steps][3], 3), "model_speed_mps": round(model[steps, 3], 3),
                      "forces_match": abs(engine - t["max_engine_force"]) < 0.01 and abs(brake - t["max_brake_force"]) < 0.01})
     return rows
@@ -93,15 +107,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", nargs="+", default=[str(d) for d in DATA])
     ap.add_argument("--steps", type=int, default=STEPS, help="errors after this many 0.1 s steps (30 = 3 s)")
     ap.add_argument("--csv", default=str(ROOT / "reports" / "metadrive_response.csv"))
+    ap.add_argument("--reuse", action="store_true", help=f"re-score the MetaDrive traces kept at {TRACES} (no "
+                                                         "MetaDrive run: for a refitted model only)")
     args = ap.parse_args(argv)
-    from srpl_sumo.utils.io import atomic_write_text
+    from srpl_sumo.utils.io import atomic_write_json, atomic_write_text
     from srpl_sumo.utils.peers import peer_python
 
-    files = scene_files(args.data, "sd_*.pkl", None) + scene_files(args.data, "*.json", None)
-    if not files:
-        print(f"{args.data}: no scenes")
-        return 1
-    rows = compare(str(peer_python("metadrive", args.peer)), files, args.steps)
+    if args.reuse:
+        traces = json.loads(TRACES.read_text())
+    else:
+        files = [f for pattern in ("sd_*.pkl", "*.json", "*.tfrecord") for f in scene_files(args.data, pattern, None)]
+        if not files:
+            print(f"{args.data}: no scenes")
+            return 1
+        traces = drive_metadrive(str(peer_python("metadrive", args.peer)), files, args.steps)
+        atomic_write_json(TRACES, traces)
+    rows = compare(traces, args.steps)
     if not rows:
         print("no run came back from MetaDrive")
         return 1

@@ -105,14 +105,20 @@ class MetaDriveEgoParams:
     """Height of the centre of mass for the load moved between the axles by braking and accelerating."""
     drag_per_s: float = 0.0
     """Linear velocity damping (1/s)."""
+    spawn_speed_loss_mps: float = 0.0
+    """Speed MetaDrive's ego loses in the first step after its spawn (it is dropped onto its wheels; that step's
+    first substep also does not move it, modelled as `spawn_substeps`)."""
+    spawn_substeps: int = 1
+    """Substeps of the first step after a spawn in which the pose does not move."""
 
     def __post_init__(self) -> None:
         checks.positive_float(self, "mass_kg", "length_m", "width_m", "front_axle_m", "rear_axle_m", "half_track_m",
                               "engine_cut_mps", "dt_s", "engine_gain", "brake_gain", "friction_slip",
                               "contact_damping", "inertia_scale", "gravity_mps2")
         checks.positive_int(self, "substeps")
-        checks.require(self.cg_height_m >= 0 and self.drag_per_s >= 0, "MetaDriveEgoParams", "cg_height_m/drag_per_s",
-                       "must be >= 0", (self.cg_height_m, self.drag_per_s))
+        checks.require(min(self.cg_height_m, self.drag_per_s, self.spawn_speed_loss_mps, self.spawn_substeps) >= 0,
+                       "MetaDriveEgoParams", "cg_height_m/drag_per_s/spawn_speed_loss_mps/spawn_substeps", "must be >= 0",
+                       (self.cg_height_m, self.drag_per_s, self.spawn_speed_loss_mps, self.spawn_substeps))
 
     @property
     def wheelbase_m(self) -> float:
@@ -135,7 +141,7 @@ class MetaDriveEgoParams:
 
 
 FITTED = ("engine_gain", "brake_gain", "friction_slip", "contact_damping", "inertia_scale", "cg_height_m",
-          "drag_per_s")
+          "drag_per_s", "spawn_speed_loss_mps")
 """The fields `fit_metadrive_ego.py` fits and writes."""
 
 
@@ -175,6 +181,7 @@ class MetaDriveEgo:
         self._wheels = [(p.front_axle_m, p.half_track_m, True), (p.front_axle_m, -p.half_track_m, True),
                         (-p.rear_axle_m, p.half_track_m, False), (-p.rear_axle_m, -p.half_track_m, False)]
         self.set_pose(state.x, state.y, state.heading, state.speed_mps, state.steer_rad)
+        self._spawned = True  # the episode's first step is MetaDrive's first after the spawn
 
     def step(self, action: np.ndarray) -> EgoState:
         """Advance one `dt_s` (5 substeps) under MetaDrive's action [steering, throttle_brake]."""
@@ -185,10 +192,17 @@ class MetaDriveEgo:
         brake = p.brake_gain * self.max_brake_force_n * -pedal if pedal < 0 else p.coast_brake_impulse
         h = p.dt_s / p.substeps
         x, y, heading = s.x, s.y, s.heading
-        for _ in range(p.substeps):
-            x += self.vx * h
-            y += self.vy * h
-            heading += self.yaw_rate * h
+        frozen = p.spawn_substeps if self._spawned else 0
+        if self._spawned and p.spawn_speed_loss_mps > 0:
+            v = math.hypot(self.vx, self.vy)
+            keep = max(v - p.spawn_speed_loss_mps, 0.0) / v if v > 0 else 0.0
+            self.vx, self.vy = self.vx * keep, self.vy * keep
+        self._spawned = False
+        for k in range(p.substeps):
+            if k >= frozen:
+                x += self.vx * h
+                y += self.vy * h
+                heading += self.yaw_rate * h
             self._impulses(heading, steer, engine, brake, h)
         heading = (heading + math.pi) % (2.0 * math.pi) - math.pi
         self.state = EgoState(x, y, heading, math.hypot(self.vx, self.vy), steer)
@@ -236,5 +250,6 @@ class MetaDriveEgo:
             np.clip(steer_rad, -self.params.max_steer_rad, self.params.max_steer_rad))
         v = max(float(speed_mps), 0.0)
         self.vx, self.vy, self.yaw_rate, self._accel = v * math.cos(heading), v * math.sin(heading), 0.0, 0.0
+        self._spawned = False
         self.state = EgoState(float(x), float(y), float(heading), v, steer)
         return self.state
