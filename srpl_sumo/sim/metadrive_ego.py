@@ -198,17 +198,31 @@ class MetaDriveEgo:
             keep = max(v - p.spawn_speed_loss_mps, 0.0) / v if v > 0 else 0.0
             self.vx, self.vy = self.vx * keep, self.vy * keep
         self._spawned = False
+        wheels = self._wheel_geometry(steer)
         for k in range(p.substeps):
             if k >= frozen:
                 x += self.vx * h
                 y += self.vy * h
                 heading += self.yaw_rate * h
-            self._impulses(heading, steer, engine, brake, h)
+            self._impulses(heading, wheels, engine, brake, h)
         heading = (heading + math.pi) % (2.0 * math.pi) - math.pi
         self.state = EgoState(x, y, heading, math.hypot(self.vx, self.vy), steer)
         return self.state
 
-    def _impulses(self, heading: float, steer: float, engine: float, brake: float, h: float) -> None:
+    def _wheel_geometry(self, steer: float) -> list[tuple]:
+        """Per wheel for this step's steering: position, forward direction (its axle is (-fy, fx)), the effective
+        masses of a side and a forward impulse at its contact point, and whether it is a front wheel."""
+        m, inertia = self.params.mass_kg, self.params.yaw_inertia
+        cd, sd = math.cos(steer), math.sin(steer)
+        out = []
+        for xw, yw, front in self._wheels:
+            fx, fy = (cd, sd) if front else (1.0, 0.0)
+            arm_side, arm_fwd = xw * fx + yw * fy, xw * fy - yw * fx  # moment arms of side and forward impulses
+            out.append((xw, yw, fx, fy, 1.0 / (1.0 / m + arm_side * arm_side / inertia),
+                        1.0 / (1.0 / m + arm_fwd * arm_fwd / inertia), front))
+        return out
+
+    def _impulses(self, heading: float, wheels: list[tuple], engine: float, brake: float, h: float) -> None:
         """One substep of the four wheels' impulses on the body velocity (body frame: u forward, w left)."""
         p = self.params
         c, sn = math.cos(heading), math.sin(heading)
@@ -217,18 +231,14 @@ class MetaDriveEgo:
         transfer = m * self._accel * p.cg_height_m / p.wheelbase_m  # load moved rearwards by accelerating
         load_front = max(0.5 * (m * p.gravity_mps2 * p.rear_axle_m / p.wheelbase_m - transfer), 0.0)
         load_rear = max(0.5 * (m * p.gravity_mps2 * p.front_axle_m / p.wheelbase_m + transfer), 0.0)
-        cd, sd = math.cos(steer), math.sin(steer)
         du = dw = dr = 0.0
-        for xw, yw, front in self._wheels:
-            fx, fy = (cd, sd) if front else (1.0, 0.0)  # wheel forward; its axle is (-fy, fx)
+        for xw, yw, fx, fy, side_mass, fwd_mass, front in wheels:
             vu, vw = u - r * yw, w + r * xw  # contact point velocity
-            arm_side, arm_fwd = xw * fx + yw * fy, xw * fy - yw * fx  # moment arms of side and forward impulses
-            side = -p.contact_damping * (-fy * vu + fx * vw) / (1.0 / m + arm_side * arm_side / inertia)
+            side = -p.contact_damping * (-fy * vu + fx * vw) * side_mass
             if engine != 0.0:
                 fwd = engine * h
             else:
-                fwd = -(fx * vu + fy * vw) / (1.0 / m + arm_fwd * arm_fwd / inertia) / 4.0
-                fwd = min(max(fwd, -brake), brake)
+                fwd = min(max(-(fx * vu + fy * vw) * fwd_mass / 4.0, -brake), brake)
             limit = (load_front if front else load_rear) * h * p.friction_slip
             size = math.hypot(p.forward_factor * fwd, side)
             if size > limit and side != 0.0:
