@@ -28,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from metadrive_ego_runs import ROOT, SHARED, STEPS, build_folder, displacement, errors_at, run_metadrive, run_model, \
+from metadrive_ego_runs import FIT_DATA, FIT_SCENES, ROOT, STEPS, build_folder, displacement, errors_at, run_metadrive, run_model, \
     same_start, scene_files, sequences  # noqa: E402
 from srpl_sumo.sim.metadrive_ego import FITTED  # noqa: E402
 
@@ -121,8 +121,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--metadrive-python", default=None, help="the MetaDrive venv's python (else SRPL_METADRIVE_PYTHON "
                                                             "or .peers/metadrive)")
-    ap.add_argument("--data", nargs="+", default=[str(SHARED / "scenarios_extra" / "womd_gpudrive")])
-    ap.add_argument("--scenes", type=int, default=14, help="the first N scene files of --data")
+    ap.add_argument("--data", nargs="+", default=[str(FIT_DATA)])
+    ap.add_argument("--scenes", type=int, default=FIT_SCENES, help="the first N scene files of --data")
     ap.add_argument("--reuse", action="store_true", help=f"refit from the traces kept at {TRACES}")
     ap.add_argument("--out", default=str(ROOT / "srpl_sumo" / "sim" / "metadrive_ego_fit.json"))
     args = ap.parse_args()

@@ -22,6 +22,9 @@ MKSUMMARY = SHARED / "tools" / "metadrive_peer" / "mksummary.py"
 SIDE = Path(__file__).with_name("metadrive_ego_side.py")
 STEPS = 30
 """3 s at 0.1 s a step."""
+FIT_DATA = SHARED / "scenarios_extra" / "womd_gpudrive"
+FIT_SCENES = 14
+"""The fit uses the first 14 GPUDrive JSON scenes of FIT_DATA; the check may use the ones after them."""
 
 CONSTANT = {  # MetaDrive order: [steering, throttle_brake]
     "throttle+1.0": (0.0, 1.0), "throttle+0.5": (0.0, 0.5), "throttle+0.2": (0.0, 0.2), "coast": (0.0, 0.0),

@@ -9,7 +9,8 @@ median position error <= 0.5 m and speed error <= 0.3 m/s); written: one CSV row
 
 Check scenes (none used by the fit): the ScenarioNet pickles of ../shared/scenarios/{womd,nuscenes}_scenarionet
 and ../shared/scenarios_extra/womd_scenarionet_20s, the GPUDrive JSON scenes of ../shared/scenarios/womd_gpudrive and the WOMD TFRecord scene of
-../shared/scenarios_extra/womd_tfrecord (a parked ego is screened out);
+../shared/scenarios_extra/womd_tfrecord, and the 6 GPUDrive scenes of ../shared/scenarios_extra/womd_gpudrive after
+the fit's 14 (a parked ego is screened out);
 random sequences of check scene i come from seed 2000 + i (the fit's from 1000 + i).
 
     python benchmarks/compare_metadrive.py response [--csv reports/metadrive_response.csv]
@@ -30,8 +31,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from metadrive_ego_runs import CONSTANT, ROOT, SHARED, STEPS, build_folder, errors_at, run_metadrive, run_model, \
-    same_start, scene_files, sequences  # noqa: E402
+from metadrive_ego_runs import CONSTANT, FIT_DATA, FIT_SCENES, ROOT, SHARED, STEPS, build_folder, errors_at, \
+    run_metadrive, run_model, same_start, scene_files, sequences  # noqa: E402
 
 CHECK_SEED = 2000
 TRACES = ROOT / "runs" / "metadrive_response_traces.json"
@@ -105,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--metadrive-python", "--peer", dest="peer", default=None,
                     help="the MetaDrive venv's python (else SRPL_METADRIVE_PYTHON or .peers/metadrive)")
     ap.add_argument("--data", nargs="+", default=[str(d) for d in DATA])
+    ap.add_argument("--unfitted", type=int, default=6, help=f"also the N GPUDrive scenes of {FIT_DATA} after the "
+                                                            f"{FIT_SCENES} the fit uses")
     ap.add_argument("--steps", type=int, default=STEPS, help="errors after this many 0.1 s steps (30 = 3 s)")
     ap.add_argument("--csv", default=str(ROOT / "reports" / "metadrive_response.csv"))
     ap.add_argument("--reuse", action="store_true", help=f"re-score the MetaDrive traces kept at {TRACES} (no "
@@ -117,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         traces = json.loads(TRACES.read_text())
     else:
         files = [f for pattern in ("sd_*.pkl", "*.json", "*.tfrecord") for f in scene_files(args.data, pattern, None)]
+        files += scene_files([str(FIT_DATA)], "*.json", args.unfitted, skip=FIT_SCENES) if args.unfitted else []
         if not files:
             print(f"{args.data}: no scenes")
             return 1
