@@ -113,6 +113,19 @@ def run_model(params, index: int, start: list[float], actions: np.ndarray) -> np
     return np.asarray(rows)
 
 
+def run_bicycle(start: list[float], actions: np.ndarray) -> np.ndarray:
+    """This project's paper ego (kinematic bicycle, +3 / -6 m/s^2) under the same MetaDrive actions, for contrast."""
+    from srpl_sumo.sim.ego import BicycleModel, EgoParams, EgoState
+
+    x, y, h, v = start
+    ego = BicycleModel(EgoParams(), EgoState(x, y, h, min(v, EgoParams().max_speed_mps)))
+    rows = [[x, y, h, v]]
+    for steer, pedal in actions:
+        s = ego.step(np.array((pedal, steer)))
+        rows.append([s.x, s.y, s.heading, s.speed_mps])
+    return np.asarray(rows)
+
+
 def displacement(trace: np.ndarray) -> np.ndarray:
     """Positions relative to the start: MetaDrive moves a ScenarioNet map so that the map sits near its origin
     (a translation; headings are kept), so the two sides are compared by displacement from the same start."""

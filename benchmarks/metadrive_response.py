@@ -5,7 +5,8 @@ Both simulators in one run: from the logged start state of each real scene, Meta
 scenario index) are driven by the same constant and zero-mean random action sequences
 (`metadrive_ego_runs.sequences`, MetaDrive order [steering, throttle_brake]) for 3 s. Printed: per sequence
 the median position and speed error after 3 s, then over the constant and the random sequences (must show:
-median position error <= 0.5 m and speed error <= 0.3 m/s); written: one CSV row per run.
+median position error <= 0.5 m and speed error <= 0.3 m/s), beside the paper ego's (the kinematic bicycle,
+fed the same actions as [acceleration, steering]) for contrast; written: one CSV row per run.
 
 Check scenes (none used by the fit): the ScenarioNet pickles of ../shared/scenarios/{womd,nuscenes}_scenarionet
 and ../shared/scenarios_extra/womd_scenarionet_20s, the GPUDrive JSON scenes of ../shared/scenarios/womd_gpudrive and the WOMD TFRecord scene of
@@ -32,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from metadrive_ego_runs import CONSTANT, FIT_DATA, FIT_SCENES, ROOT, SHARED, STEPS, build_folder, errors_at, \
-    run_metadrive, run_model, same_start, scene_files, sequences  # noqa: E402
+    run_bicycle, run_metadrive, run_model, same_start, scene_files, sequences  # noqa: E402
 
 CHECK_SEED = 2000
 TRACES = ROOT / "runs" / "metadrive_response_traces.json"
@@ -71,11 +72,13 @@ def compare(traces: list[dict], steps: int) -> list[dict]:
             continue
         model = run_model(params, t["seed"], t["start"], np.asarray(t["actions"]))
         pos, speed = errors_at(model, np.asarray(t["trace"]), steps)
+        bike_pos, bike_speed = errors_at(run_bicycle(t["start"], np.asarray(t["actions"])), np.asarray(t["trace"]), steps)
         engine, brake = metadrive_vehicle_forces(t["seed"])
         rows.append({"scene": Path(t["file"]).name, "scenario_index": t["seed"], "sequence": t["name"],
                      "kind": "constant" if t["name"] in CONSTANT else "random", "position_error_m": round(pos, 4),
                      "speed_error_mps": round(speed, 4), "start_speed_mps": round(t["start"][3], 3),
                      "metadrive_speed_mps": round(t["trace"][steps][3], 3), "model_speed_mps": round(model[steps, 3], 3),
+                     "bicycle_position_error_m": round(bike_pos, 4), "bicycle_speed_error_mps": round(bike_speed, 4),
                      "forces_match": abs(engine - t["max_engine_force"]) < 0.01 and abs(brake - t["max_brake_force"]) < 0.01})
     return rows
 
@@ -83,8 +86,9 @@ def compare(traces: list[dict], steps: int) -> list[dict]:
 def summary(rows: list[dict]) -> tuple[str, bool]:
     """The table (Markdown) and whether the must-show holds for both kinds."""
     out = io.StringIO()
-    out.write("| sequence | scenes | median position error m | median speed error m/s | max position error m |\n")
-    out.write("|---|---|---|---|---|\n")
+    out.write("| sequence | scenes | median position error m | median speed error m/s | max position error m | "
+              "paper bicycle: median position / speed error |\n")
+    out.write("|---|---|---|---|---|---|\n")
     ok = True
     groups = {name: [r for r in rows if r["sequence"] == name] for name in dict.fromkeys(r["sequence"] for r in rows)}
     groups.update({f"**all {kind}**": [r for r in rows if r["kind"] == kind] for kind in ("constant", "random")})
@@ -95,8 +99,9 @@ def summary(rows: list[dict]) -> tuple[str, bool]:
         speed = float(np.median([r["speed_error_mps"] for r in group]))
         if name.startswith("**"):
             ok = ok and pos <= POSITION_BOUND_M and speed <= SPEED_BOUND_MPS
+        bike = [float(np.median([r[k] for r in group])) for k in ("bicycle_position_error_m", "bicycle_speed_error_mps")]
         out.write(f"| {name} | {len({r['scene'] for r in group})} | {pos:.3f} | {speed:.3f} | "
-                  f"{max(r['position_error_m'] for r in group):.3f} |\n")
+                  f"{max(r['position_error_m'] for r in group):.3f} | {bike[0]:.2f} / {bike[1]:.2f} |\n")
     return out.getvalue(), ok
 
 
