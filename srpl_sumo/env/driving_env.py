@@ -16,8 +16,8 @@ from ..net.screening import unroutable_reason
 from ..scenario.model import Scenario
 from ..scenario.validate import screen_reason
 from ..sim.ego import BicycleModel, EgoState
-from ..sim.metadrive_ego import MetaDriveEgo, load_fit
 from ..sim.geometry import box_circles, box_corners, boxes_overlap
+from ..sim.metadrive_ego import MetaDriveEgo, load_fit
 from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE, TRAFFIC_MODES, BackgroundTraffic, ObjectFrame, SumoEgo

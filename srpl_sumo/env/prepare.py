@@ -16,6 +16,7 @@ import numpy as np
 from ..scenario.model import Scenario
 from ..sim.ego import EgoParams
 from ..sim.geometry import wrap_angle
+from ..sim.metadrive_ego import load_fit
 from ..sim.sensors import SideDetector
 from ..sim.traffic import LoggedObjects, ReactivePlan, reactive_plans
 from .config import DrivingConfig
@@ -87,8 +88,6 @@ def ego_params(config: DrivingConfig, length_m: float, width_m: float) -> EgoPar
     """The ego's limits and footprint: the logged ego's size for the bicycle; MetaDrive's `DefaultVehicle`
     (4.515 x 1.852 m, whatever the log says) under `ego_model="metadrive"`, as MetaDrive drives it."""
     if config.ego_model == "metadrive":
-        from ..sim.metadrive_ego import load_fit
-
         return load_fit().ego_params()
     return config.ego.sized(length_m, width_m)
 
