@@ -10,13 +10,15 @@ argument list (no shell); its Python is `--metadrive-python`, else $SRPL_METADRI
 .peers/metadrive/venv. The ScenarioNet files are linked one per temporary folder (MetaDrive needs a
 dataset summary beside them; ../shared stays untouched).
 
-    python benchmarks/compare_metadrive.py [--metadrive-python PATH]
+    python benchmarks/compare_metadrive.py [--metadrive-python PATH]               # episode outcomes (below)
     python benchmarks/compare_metadrive.py observation [--metadrive-python PATH]   # per-block observation agreement
+    python benchmarks/compare_metadrive.py response     # ego response to scripted actions (metadrive_response.py)
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import subprocess
 import sys
@@ -29,6 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 MKSUMMARY = SHARED / "tools" / "metadrive_peer" / "mksummary.py"
 THROTTLE, DRIFT_STEER = 0.3, 0.05
+SUBCOMMANDS = {"observation": "md_observation", "response": "metadrive_response"}
+"""`compare_metadrive.py NAME ...` runs the check in benchmarks/MODULE.py (its `main(argv)`)."""
 # MetaDrive's action is [steering, throttle]; this env's is [acceleration, steering]
 ACTIONS_MD = {"straight": [0.0, THROTTLE], "drift": [DRIFT_STEER, THROTTLE]}
 ACTIONS_HERE = {"straight": [THROTTLE, 0.0], "drift": [THROTTLE, DRIFT_STEER]}
@@ -103,11 +107,10 @@ def run_metadrive(peer: str, files: list[Path], policies: list[str], horizons: d
 
 
 def main() -> int:
-    if sys.argv[1:2] == ["observation"]:  # the observation agreement check (md_observation.py)
-        sys.path.insert(0, str(Path(__file__).parent))
-        from md_observation import main as observation_main
-
-        return observation_main(sys.argv[2:])
+    if sys.argv[1:2] and sys.argv[1] in SUBCOMMANDS:  # each check lives in its own script beside this one
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        module = importlib.import_module(SUBCOMMANDS[sys.argv[1]])
+        return module.main(sys.argv[2:])
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--metadrive-python", "--peer", dest="peer", metavar="PATH", default=None,
                     help="the MetaDrive venv's python (default: $SRPL_METADRIVE_PYTHON, else .peers/metadrive/venv)")
