@@ -1,4 +1,4 @@
-"""`srpl-sumo validate | stats | render | generate`: the scenario stage's command-line contract.
+"""`srpl-sumo validate | stats | render | generate | export`: the scenario stage's command-line contract.
 
 Refusals are one stderr line each (`PATH: FIELD: reason`), never a traceback.
 """
@@ -35,6 +35,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", required=True, type=int)
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("export", help="write scenarios (any format read here) as a ScenarioNet folder MetaDrive loads")
+    p.add_argument("paths", nargs="*", metavar="PATH")
+    p.add_argument("--synthetic", action="append", default=[], metavar="FLAVOUR:COUNT:SEED",
+                   help="also export a generated set (repeatable), e.g. womd-like:5:0")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=cmd_export)
 
 
 def _refuse(message: object) -> None:
@@ -122,3 +129,23 @@ def cmd_generate(args: argparse.Namespace) -> int:
     for path in write_scenarionet_dataset(scenarios, Path(args.out)):
         print(path)
     return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    import itertools
+
+    from .export import export_scenarios, synthetic_items
+    from .io import iter_scenarios
+
+    if not args.paths and not args.synthetic:
+        _refuse("export: give scenario PATHs and/or --synthetic FLAVOUR:COUNT:SEED")
+        return 2
+    items = itertools.chain(iter_scenarios(args.paths) if args.paths else (),
+                            *(synthetic_items(spec) for spec in args.synthetic))
+    try:
+        report = export_scenarios(items, Path(args.out), on_refusal=_refuse, on_written=print)
+    except OSError as e:
+        _refuse(f"{args.out}: out: cannot write ({e.strerror or e})")
+        return 1
+    print(f"exported {len(report.written)} scenarios to {report.directory}, refused {len(report.refused)}")
+    return 1 if report.refused or not report.written else 0

@@ -337,10 +337,12 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         lights[str(light["lane_id"])] = {
             "type": "TRAFFIC_LIGHT", "lane": light["lane_id"],
             "state": {"object_state": [_LIGHT_NAMES.get(s, "LANE_STATE_UNKNOWN") for s in light["states"]]},
-            "stop_point": np.array([sp[0], sp[1], 0.0]) if sp is not None else None,
             "metadata": {"track_length": steps, "type": "TRAFFIC_LIGHT", "object_id": str(light["lane_id"])},
         }
+        if sp is not None:  # MetaDrive shifts every stop point it finds: a None there fails its loader
+            lights[str(light["lane_id"])]["stop_point"] = np.array([sp[0], sp[1], 0.0])
     md = {k: v for k, v in scenario.metadata.items() if k in _KEPT_METADATA}
+    md.setdefault("coordinate", "right-handed")  # one of the metadata keys MetaDrive's sanity check requires
     md.update(
         scenario_id=scenario.scenario_id, id=scenario.scenario_id,
         dataset=_DATASET_NAMES.get(scenario.dataset, scenario.dataset), sdc_id=scenario.ego_id,
