@@ -101,6 +101,11 @@ def run_metadrive(peer: str, files: list[Path], policies: list[str], horizons: d
 
 
 def main() -> int:
+    if sys.argv[1:2] and sys.argv[1] in ("transfer", "learning"):  # policies and learners across simulators
+        sys.path.insert(0, str(Path(__file__).parent))
+        from md_transfer import main as transfer_main
+
+        return transfer_main(sys.argv[1:])
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--peer", default="/work/metadrive_peer/venv/bin/python", help="the MetaDrive venv's python")
     ap.add_argument("--data", nargs="+", default=[str(SHARED / "scenarios" / "womd_scenarionet"),

@@ -104,5 +104,5 @@ def test_metadrive_loads_an_exported_gpudrive_scene_and_drives_it(shared_scenari
     assert out["shape"] == [161] and out["cost_types"] == ["float"]
     assert 1 <= out["n"] <= 40 and out["episode"]["length"] == out["n"]
     assert out["episode"]["outcome"] in ("success", "out_of_road", "crash", "time_out")
-    assert 0.0 < out["episode"]["route_completion"] <= 1.0  # throttle moved it along its route
+    assert out["episode"]["route_completion"] > 0.0  # throttle moved it along its route (MetaDrive lets RC pass 1)
 
