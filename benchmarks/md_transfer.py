@@ -43,6 +43,7 @@ def export_folder(paths: list[str], out: Path) -> list[dict]:
 def metadrive_weights() -> dict:
     """ScenarioEnv config entries set to what task="metadrive" (rules="metadrive") uses."""
     from compare_metadrive import md_weights
+
     from srpl_sumo.env.config import task_config
 
     cfg = task_config("metadrive")

@@ -23,9 +23,9 @@ def make_env(folder: str, n: int):
     from metadrive.envs.scenario_env import ScenarioEnv
     from metadrive.policy.replay_policy import ReplayEgoCarPolicy
 
-    return ScenarioEnv(dict(use_render=False, image_observation=False, data_directory=folder, num_scenarios=n,
-                            start_scenario_index=0, sequential_seed=True, agent_policy=ReplayEgoCarPolicy,
-                            horizon=None, log_level=50))
+    return ScenarioEnv({"use_render": False, "image_observation": False, "data_directory": folder,
+                        "num_scenarios": n, "start_scenario_index": 0, "sequential_seed": True,
+                        "agent_policy": ReplayEgoCarPolicy, "horizon": None, "log_level": 50})
 
 
 def replay(env, seed: int) -> dict:
@@ -61,10 +61,11 @@ def main(folder: str) -> None:
         except Exception as e:  # noqa: BLE001 -- one refused scene must not stop the batch
             print(json.dumps({"file": name, "error": f"{type(e).__name__}: {e}",
                               "where": traceback.format_exc().splitlines()[-3:]}), flush=True)
-            try:
-                env.close()
-            except Exception:  # noqa: BLE001
-                pass
+            if env is not None:
+                try:
+                    env.close()
+                except Exception as close_error:  # noqa: BLE001 -- a broken env is dropped either way
+                    print(json.dumps({"file": name, "close_error": str(close_error)}), file=sys.stderr)
             env = None
     if env is not None:
         env.close()

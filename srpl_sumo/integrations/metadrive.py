@@ -18,7 +18,7 @@ import json
 import pickle
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -52,7 +52,7 @@ class MetaDriveScenarioEnv(gym.Env):
     its episode after n steps (the step budget of the same episode here).
     """
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict] = {"render_modes": []}
 
     def __init__(self, data_directory: str, num_scenarios: int | None = None, start_scenario_index: int = 0,
                  sequential: bool = False, reactive_traffic: bool = False, horizon: int | None = None,

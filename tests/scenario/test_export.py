@@ -82,7 +82,7 @@ def test_metadrive_loads_an_exported_gpudrive_scene_and_drives_it(shared_scenari
     export_scenarios(iter_scenarios([shared_scenarios / "womd_gpudrive" / LATE_EGO]), tmp_path)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     replay = subprocess.run([str(MD_PEER), str(ROOT / "benchmarks" / "metadrive_replay_side.py"), str(tmp_path)],
-                            capture_output=True, text=True, timeout=600, env=env)
+                            capture_output=True, text=True, timeout=600, env=env, check=False)
     row = json.loads(replay.stdout.splitlines()[-1])
     assert "error" not in row, row
     assert row["steps_replayed"] == row["ego_last_valid_step"] > 50 and row["end_error_m"] < 0.5
@@ -98,7 +98,7 @@ def test_metadrive_loads_an_exported_gpudrive_scene_and_drives_it(shared_scenari
               "env.close()\n"
               "print(json.dumps({'n': n, 'shape': list(obs.shape), 'cost_types': sorted({type(c).__name__ for c in costs}),"
               " 'episode': info['episode']}))\n")
-    drive = subprocess.run([str(MD_PEER), "-c", script], capture_output=True, text=True, timeout=600, env=env)
+    drive = subprocess.run([str(MD_PEER), "-c", script], capture_output=True, text=True, timeout=600, env=env, check=False)
     assert drive.returncode == 0, drive.stderr[-2000:]
     out = json.loads(drive.stdout.splitlines()[-1])
     assert out["shape"] == [161] and out["cost_types"] == ["float"]
