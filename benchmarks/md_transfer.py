@@ -158,6 +158,14 @@ def _train_here(files: list[str], seed: int, args: argparse.Namespace, run: Path
     return time.perf_counter() - t0
 
 
+def _horizon(written: list[dict], task: str) -> int:
+    """MetaDrive's episode cap in learning runs: the longest scene's steps x the task's horizon factor (the
+    budget an episode has here), as ScenarioEnv without one never ends an episode whose ego stands still."""
+    from srpl_sumo.env.config import task_config
+
+    return int(max(w["steps"] for w in written) * task_config(task).horizon_factor)
+
+
 def cmd_learning(args: argparse.Namespace, peer: Path) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,6 +178,7 @@ def cmd_learning(args: argparse.Namespace, peer: Path) -> int:
         wall[("here", seed)] = _train_here(files, seed, args, out / f"here_s{seed}")
         t0 = time.perf_counter()
         extra = ["--hidden", *map(str, args.hidden)] if args.hidden else []
+        extra += ["--horizon", str(_horizon(written, args.task))]
         peer_run(peer, ["train", "--data", str(folder), "--algo", args.algo, "--steps", str(args.steps),
                         "--steps-per-epoch", str(args.steps_per_epoch), "--seed", str(seed), "--weights",
                         str(out / "weights.json"), "--out", str(out / f"metadrive_s{seed}"), *extra],

@@ -177,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--cost-limit", type=float, default=None)
     t.add_argument("--hidden", type=int, nargs="+", default=None)
     t.add_argument("--weights", default=None, help="JSON file of ScenarioEnv config entries (reward/cost weights)")
+    t.add_argument("--horizon", type=int, default=None,
+                   help="steps per episode at most (give one: without it an ego that stops never ends its episode)")
     t.add_argument("--out", required=True)
     d = sub.add_parser("drive", help="drive every scene of a folder with a policy file; one JSON line each")
     d.add_argument("--policy", required=True)
@@ -189,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.cmd == "train":
             print(train_on_metadrive(args.data, args.out, args.algo, args.steps, args.steps_per_epoch, args.seed,
-                                     args.cost_limit, weights, hidden=args.hidden))
+                                     args.cost_limit, weights, args.horizon, args.hidden))
         else:
             horizons = json.loads(Path(args.horizons).read_text()) if args.horizons else None
             for row in drive(args.policy, args.data, horizons, weights, args.reactive):
