@@ -13,6 +13,9 @@ dataset summary beside them; ../shared stays untouched).
     python benchmarks/compare_metadrive.py [--metadrive-python PATH]               # episode outcomes (below)
     python benchmarks/compare_metadrive.py observation [--metadrive-python PATH]   # per-block observation agreement
     python benchmarks/compare_metadrive.py response     # ego response to scripted actions (metadrive_response.py)
+    python benchmarks/compare_metadrive.py replay --out DIR     # export every scene, MetaDrive replays each (md_replay_all.py)
+    python benchmarks/compare_metadrive.py transfer --policy FILE --scenarios DIR   # a policy in both simulators
+    python benchmarks/compare_metadrive.py learning --scenarios DIR --seeds 0 1     # one learner in both (md_transfer.py)
 """
 
 from __future__ import annotations
@@ -31,8 +34,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 MKSUMMARY = SHARED / "tools" / "metadrive_peer" / "mksummary.py"
 THROTTLE, DRIFT_STEER = 0.3, 0.05
-SUBCOMMANDS = {"observation": "md_observation", "response": "metadrive_response"}
-"""`compare_metadrive.py NAME ...` runs the check in benchmarks/MODULE.py (its `main(argv)`)."""
+SUBCOMMANDS = {"observation": ("md_observation", False), "response": ("metadrive_response", False),
+               "replay": ("md_replay_all", False), "transfer": ("md_transfer", True), "learning": ("md_transfer", True)}
+"""`compare_metadrive.py NAME ...` runs the check in benchmarks/MODULE.py: its `main(argv)`, argv with NAME when the
+module has several subcommands."""
 # MetaDrive's action is [steering, throttle]; this env's is [acceleration, steering]
 ACTIONS_MD = {"straight": [0.0, THROTTLE], "drift": [DRIFT_STEER, THROTTLE]}
 ACTIONS_HERE = {"straight": [THROTTLE, 0.0], "drift": [THROTTLE, DRIFT_STEER]}
@@ -109,8 +114,8 @@ def run_metadrive(peer: str, files: list[Path], policies: list[str], horizons: d
 def main() -> int:
     if sys.argv[1:2] and sys.argv[1] in SUBCOMMANDS:  # each check lives in its own script beside this one
         sys.path.insert(0, str(Path(__file__).resolve().parent))
-        module = importlib.import_module(SUBCOMMANDS[sys.argv[1]])
-        return module.main(sys.argv[2:])
+        name, keeps_name = SUBCOMMANDS[sys.argv[1]]
+        return importlib.import_module(name).main(sys.argv[1 if keeps_name else 2:])
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--metadrive-python", "--peer", dest="peer", metavar="PATH", default=None,
                     help="the MetaDrive venv's python (default: $SRPL_METADRIVE_PYTHON, else .peers/metadrive/venv)")
