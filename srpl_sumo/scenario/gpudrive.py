@@ -1,6 +1,7 @@
 """GPUDrive / Nocturne JSON scenarios (`objects`, `roads`, `tl_states`).
 
-The format has no lane connectivity, lane width or speed limit: lanes keep their geometry with
+Points are lists of `{x, y}`; Nocturne's earlier layout, one `{"x": [...], "y": [...]}` pair of lists per
+position, velocity or road geometry, is read the same way. The format has no lane connectivity, lane width or speed limit: lanes keep their geometry with
 `has_connectivity=False`, the default width (3.5 m) and the default urban speed limit (13.4 m/s).
 
 Heading units: some files store degrees. A file is read as degrees when any valid heading exceeds
@@ -61,12 +62,28 @@ def read_gpudrive(path: str | os.PathLike, data: bytes | None = None) -> Scenari
 
 
 def _points(value: Any, path: str, field: str) -> np.ndarray:
+    """(N, 2) from a list of {x, y} points, or from Nocturne's earlier layout `{"x": [...], "y": [...]}`."""
+    if isinstance(value, Mapping) and "x" in value and "y" in value:
+        return _xy_lists(value, path, field)
     if not isinstance(value, list):
-        raise ScenarioError(path, field, f"expected a list of {{x, y}} points, got {type(value).__name__}")
+        raise ScenarioError(path, field, f"expected a list of {{x, y}} points or {{x: [...], y: [...]}} lists, "
+                                         f"got {type(value).__name__}")
     for i, p in enumerate(value):
         if not isinstance(p, Mapping) or "x" not in p or "y" not in p:
             raise ScenarioError(path, f"{field}[{i}]", "expected a point with x and y")
     return float_array([[p["x"], p["y"]] for p in value], path, field, min_cols=2)
+
+
+def _xy_lists(value: Mapping, path: str, field: str) -> np.ndarray:
+    """Nocturne's earlier layout: one list of x and one of y (a single point may be two numbers)."""
+    xs, ys = value["x"], value["y"]
+    if not isinstance(xs, list) and not isinstance(ys, list):
+        xs, ys = [xs], [ys]
+    if not isinstance(xs, list) or not isinstance(ys, list):
+        raise ScenarioError(path, field, "expected x and y both lists (or both numbers)")
+    if len(xs) != len(ys):
+        raise ScenarioError(path, field, f"x has {len(xs)} values, y has {len(ys)}")
+    return float_array(list(zip(xs, ys)), path, field, min_cols=2) if xs else np.zeros((0, 2))
 
 
 def _heading_in_degrees(headings: list[np.ndarray], velocities: list[np.ndarray]) -> bool:
