@@ -18,6 +18,9 @@ from ..utils.io import atomic_write
 from . import road_surface
 from .lane_graph import _clean_xy, _lane_width
 from .settings import NetSettings
+from .shapes import boundary_segments, polygon_from, robust_union
+
+__all__ = ["DrivableArea", "boundary_segments", "build_drivable_area"]
 
 _ROAD_AREA_KINDS = ("driveway", "speed_bump", "parking", "parking_lot", "carpark_area", "drivable_area")
 """Area kinds (any case) that are road surface: WOMD/GPUDrive driveways and speed bumps, car parks and
@@ -32,6 +35,9 @@ class DrivableArea:
     """Polygon or MultiPolygon, prepared (shapely 2) for fast point queries."""
     boundary_segments: np.ndarray
     """(M, 4) float64 `[x0, y0, x1, y1]`: the simplified exterior and interior rings."""
+    parts_dropped: int = 0
+    """Surface parts GEOS could not union even after repair and snapping (`shapes.robust_union`; 0 on every
+    real scene seen). Not stored with the area: the conversion report keeps it."""
 
     def contains(self, xy: np.ndarray) -> np.ndarray:
         """(N, 2) points -> (N,) bool, True inside or on the boundary."""
@@ -55,18 +61,6 @@ class DrivableArea:
         shapely.prepare(polygon)
         segments.setflags(write=False)
         return cls(polygon, segments)
-
-
-def boundary_segments(geometry: shapely.Geometry) -> np.ndarray:
-    rings = []
-    for poly in shapely.get_parts(geometry):
-        if poly.geom_type != "Polygon" or poly.is_empty:
-            continue
-        rings.append(np.asarray(poly.exterior.coords))
-        rings.extend(np.asarray(r.coords) for r in poly.interiors)
-    if not rings:
-        return np.zeros((0, 4), dtype=np.float64)
-    return np.concatenate([np.hstack([r[:-1], r[1:]]) for r in rings if len(r) >= 2]).astype(np.float64)
 
 
 def _lane_samples(scenario: Scenario, s: NetSettings) -> list[tuple[np.ndarray, np.ndarray, float]]:
@@ -98,7 +92,9 @@ def _lane_surfaces(scenario: Scenario, s: NetSettings) -> list:
         line = shapely.LineString(xy) if len(xy) >= 2 else shapely.Point(xy[0])
         parts.append(line.buffer(width / 2 + s.drivable_margin_m, quad_segs=4))
         if lane.polygon is not None and len(lane.polygon) >= 3:
-            parts.append(shapely.make_valid(shapely.Polygon(lane.polygon)).buffer(s.drivable_margin_m, quad_segs=2))
+            poly = polygon_from(lane.polygon)
+            if not poly.is_empty:
+                parts.append(poly.buffer(s.drivable_margin_m, quad_segs=2))
     return parts
 
 
@@ -109,7 +105,7 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
     (see `road_surface`); slivers closed, simplified."""
     s = settings or NetSettings()
     parts = _lane_surfaces(scenario, s)
-    lane_surface = shapely.union_all(parts) if parts else shapely.Polygon()
+    lane_surface, dropped = robust_union(parts)
     edges = road_surface.edge_segments(scenario)
     kerbs = road_surface.edge_segments(scenario, outlines=False)  # outlines fill their faces whole
     samples = _lane_samples(scenario, s) if (s.shoulder_reach_m > 0 or s.lane_gap_fill_m > 0) else []
@@ -119,17 +115,16 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
     if s.drivable_include_driveways:
         for area in scenario.map.other_areas:
             if area.kind.lower() in _ROAD_AREA_KINDS and len(area.points) >= 3:
-                parts.append(shapely.make_valid(shapely.Polygon(area.points)))
+                parts.append(polygon_from(area.points))
     evidence = road_surface.vehicle_evidence(scenario, s)
     if evidence is not None:
         parts.append(evidence)
     if s.drivable_road_edge_rings:
         support = lane_surface if evidence is None else shapely.union(lane_surface, evidence)
         parts.extend(road_surface.ring_faces(scenario, support))
-    if not parts:
-        geom = shapely.Polygon()
-    else:
-        geom = shapely.union_all(parts)
+    geom, more = robust_union(parts)
+    dropped = max(dropped, more)
+    if not geom.is_empty:
         if s.drivable_close_m > 0:
             geom = geom.buffer(s.drivable_close_m, quad_segs=2).buffer(-s.drivable_close_m, quad_segs=2)
         if s.drivable_simplify_m > 0:
@@ -139,4 +134,4 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
     shapely.prepare(geom)
     segments = boundary_segments(geom)
     segments.setflags(write=False)
-    return DrivableArea(geom, segments)
+    return DrivableArea(geom, segments, parts_dropped=dropped)

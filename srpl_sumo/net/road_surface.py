@@ -22,6 +22,7 @@ import shapely
 
 from ..scenario.model import ObjectType, Scenario
 from .settings import NetSettings
+from .shapes import boundary_segments, finite_points, polygon_from, robust_union
 
 LANE_GAP_HEADING_DEG = 30.0
 """A gap is filled only towards a lane surface whose border runs within this angle of the lane."""
@@ -38,9 +39,12 @@ DRIVABLE_OUTLINE_KINDS = ("DRIVABLE_AREA_BOUNDARY",)
 
 def edge_segments(scenario: Scenario, outlines: bool = True) -> np.ndarray:
     """(M, 4) segments of every road edge (`outlines=False`: without drivable-area outlines)."""
-    segs = [np.hstack([p.points[:-1], p.points[1:]]) for p in scenario.map.road_edges
+    segs = [np.hstack([p.points[:-1, :2], p.points[1:, :2]]) for p in scenario.map.road_edges
             if len(p.points) >= 2 and (outlines or p.kind.upper() not in DRIVABLE_OUTLINE_KINDS)]
-    return np.concatenate(segs).astype(np.float64) if segs else np.zeros((0, 4))
+    if not segs:
+        return np.zeros((0, 4))
+    seg = np.concatenate(segs).astype(np.float64)
+    return seg[np.isfinite(seg).all(axis=1)]  # a masked (non-finite) vertex ends the edge there
 
 
 class RayCaster:
@@ -130,8 +134,6 @@ def lane_gaps(samples: list[tuple[np.ndarray, np.ndarray, float]], lane_surface:
     surface, where no road edge crosses the gap. `samples`: per lane (points, unit tangents, half width)."""
     if s.lane_gap_fill_m <= 0 or lane_surface.is_empty or not samples:
         return []
-    from .drivable import boundary_segments  # the lane surface's outline, as the side detector sees it
-
     border = boundary_segments(lane_surface)
     if len(border) == 0:
         return []
@@ -181,7 +183,7 @@ def vehicle_evidence(scenario: Scenario, s: NetSettings) -> shapely.Geometry | N
     if not boxes:
         return None
     polys = shapely.polygons(np.concatenate(boxes))
-    return shapely.union_all(polys[shapely.is_valid(polys)])
+    return robust_union(polys[shapely.is_valid(polys)].tolist())[0]
 
 
 def _boxes(x: np.ndarray, y: np.ndarray, h: np.ndarray, length: np.ndarray, width: np.ndarray) -> np.ndarray:
@@ -199,10 +201,10 @@ def ring_faces(scenario: Scenario, support: shapely.Geometry | None) -> list:
     others where `support` (lane surfaces and drives) covers at least `MIN_FACE_EVIDENCE_M2`."""
     rings, outline = [], []
     for p in scenario.map.road_edges:
-        pts = p.points
+        pts = finite_points(p.points)
         if len(pts) < 4 or np.hypot(*(pts[0] - pts[-1])) > RING_CLOSE_M:
             continue
-        poly = shapely.make_valid(shapely.Polygon(pts))
+        poly = polygon_from(pts)
         if poly.is_empty or poly.area <= 0:
             continue
         rings.append(shapely.LinearRing(np.vstack([pts, pts[:1]])))
