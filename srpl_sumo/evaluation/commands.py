@@ -69,11 +69,15 @@ def _evaluate(args: argparse.Namespace) -> int:
         return 2
     from ..env.config import DrivingConfig
 
-    df = evaluate_policy(policy, args.scenarios, traffic=args.traffic, episodes=args.episodes,
-                         noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root,
-                         config=DrivingConfig(rules=args.rules), video_dir=args.video,
-                         video_episodes=args.video_episodes, video_format=args.video_format)
     out = Path(args.out)
+    try:  # rows stream to OUT as episodes end; the finished CSV then replaces it in one write
+        df = evaluate_policy(policy, args.scenarios, traffic=args.traffic, episodes=args.episodes,
+                             noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root,
+                             config=DrivingConfig(rules=args.rules), video_dir=args.video,
+                             video_episodes=args.video_episodes, video_format=args.video_format, rows_csv=out)
+    except (ValueError, RuntimeError, OSError) as e:  # no scenario to evaluate at all
+        print(f"srpl-sumo evaluate: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
     atomic_write(out, lambda p: df.to_csv(p, index=False))
     atomic_write_json(out.with_suffix(out.suffix + ".meta.json"), {
         "command": "evaluate", "policy": str(args.policy), "scenarios": [str(s) for s in args.scenarios],
@@ -83,9 +87,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     failed = df["simulation_error"].fillna("").astype(str).str.len() > 0
     print(summary_table(df[~failed]))
     if failed.any():
-        print(f"{int(failed.sum())} episode(s) failed:", file=sys.stderr)
-        for msg in df.loc[failed, "simulation_error"].astype(str).head(10):
-            print(f"  {msg}", file=sys.stderr)
+        bad = df.loc[failed]
+        messages = [m if (not sid or sid in m) else f"{sid}: {m}"
+                    for sid, m in zip(bad["scenario_id"].fillna("").astype(str), bad["simulation_error"].astype(str))]
+        print(failure_report(messages), file=sys.stderr)
     print(f"wrote {out} ({len(df)} episodes)")
     if args.video and "video" in df:
         print(f"wrote {int(df['video'].notna().sum())} video(s) to {args.video}")
@@ -118,6 +123,19 @@ def _watch(args: argparse.Namespace) -> int:
     if "screenshot" in result:
         print(f"wrote {result['screenshot']}")
     return 0
+
+
+def failure_report(messages: list[str]) -> str:
+    """Failed episodes counted by cause, then one line per failed episode (its scenario and reason)."""
+    from collections import Counter
+
+    from .episodes import failure_cause
+
+    counts = Counter(failure_cause(m) for m in messages)
+    lines = [f"{len(messages)} episode(s) failed, by cause:"]
+    lines += [f"  {n:4d}  {cause}" for cause, n in counts.most_common()]
+    lines += [f"FAILED {m}" for m in messages]
+    return "\n".join(lines)
 
 
 def summary_table(df) -> str:

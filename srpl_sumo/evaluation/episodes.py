@@ -12,13 +12,16 @@ import pandas as pd
 
 EPISODE_COLUMNS = ("scenario_id", "reward", "cost", "route_completion", "success", "out_of_road", "crash_steps",
                    "length")
+ROW_COLUMNS = EPISODE_COLUMNS + ("episode", "scenario_index", "outcome", "simulation_error", "traffic", "rules",
+                                 "noise_sigma", "seed", "video")
+"""The columns of the rows `evaluate_policy` streams to `rows_csv` (the returned frame has the same ones)."""
 
 
 def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], traffic: str = "reactive",
                     episodes: int | None = None, noise_sigma: float = 0.0, seed: int = 0, config: Any = None,
                     cache_root: str | os.PathLike = "sumo_nets", progress: bool = True,
                     video_dir: str | os.PathLike | None = None, video_episodes: int | None = 3,
-                    video_format: str | None = None) -> pd.DataFrame:
+                    video_format: str | None = None, rows_csv: str | os.PathLike | None = None) -> pd.DataFrame:
     """Episodes of `policy` ("expert", "random", or an object with `act(obs (B, D), deterministic) -> (B, 2)`).
 
     Scenarios are taken in order (`episodes=None`: each once; more episodes cycle through them).
@@ -28,6 +31,9 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     outcome), traffic, rules, noise_sigma, seed, simulation_error; with `video_dir`, the first
     `video_episodes` episodes (None: all) are also written as videos there (`evaluation.video`, with the S2C
     distribution in the frames of SRPL agents) and their file names are in a `video` column.
+    One scenario failing in any way (a refusal, a conversion error, a crash inside an episode) is that
+    episode's row, its reason in `simulation_error`, and the batch goes on; with `rows_csv`, every row is
+    appended to that CSV (header `ROW_COLUMNS`) as soon as its episode ends, so an interrupted run keeps them.
     """
     from tqdm import tqdm
 
@@ -55,39 +61,108 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     n = base.num_scenarios if episodes is None else int(episodes)
     rng = np.random.default_rng(seed)
     rows = []
+    fixed = {"traffic": traffic, "rules": base.config.rules, "noise_sigma": float(noise_sigma), "seed": int(seed)}
+    sink = _RowSink(rows_csv)
     try:
         for k in tqdm(range(n), desc=f"evaluate {policy if isinstance(policy, str) else 'policy'}",
                       disable=not progress, unit="ep"):
-            index = k % base.num_scenarios
-            try:
-                obs, info = env.reset(seed=seed + k, options={"scenario_index": index})
-            except (RuntimeError, ValueError, OSError) as e:
-                rows.append({"episode": k, "scenario_index": index, "scenario_id": "", "simulation_error": str(e)})
-                continue
-            record = video_dir is not None and (video_episodes is None or k < int(video_episodes))
-            info, frames = _run_episode(env, base, policy, rng, obs, record)
-            ep = info["episode"]
-            row = {**{c: ep[c] for c in EPISODE_COLUMNS}, "episode": k, "scenario_index": index,
-                   "outcome": ep.get("outcome", ""), "simulation_error": info.get("simulation_error", "")}
-            if record:
-                from .video import episode_outcome, safe_name, write_video
-
-                outcome = episode_outcome(ep, row["simulation_error"])
-                stem = Path(video_dir) / f"{safe_name(ep['scenario_id'])}_ep{k:03d}_{outcome}"
-                row["video"] = write_video(frames, stem, fps=base.metadata["render_fps"], fmt=video_format).name
+            row = {**_episode_row(env, base, policy, rng, k, seed, video_dir, video_episodes, video_format), **fixed}
             rows.append(row)
+            sink.write(row)
     finally:
+        sink.close()
         env.close()
     df = pd.DataFrame(rows)
     for c in EPISODE_COLUMNS:
         if c not in df:
             df[c] = np.nan
-    df["traffic"] = traffic
-    df["rules"] = base.config.rules
-    df["noise_sigma"] = float(noise_sigma)
-    df["seed"] = int(seed)
     lead = list(EPISODE_COLUMNS)
     return df[lead + [c for c in df.columns if c not in lead]]
+
+
+def _episode_row(env: Any, base: Any, policy: Any, rng: np.random.Generator, k: int, seed: int,
+                 video_dir: str | os.PathLike | None, video_episodes: int | None, video_format: str | None) -> dict:
+    """One episode's row; any failure of its scenario is the row's `simulation_error` (one line, never raised)."""
+    index = k % base.num_scenarios
+    try:
+        obs, info = env.reset(seed=seed + k, options={"scenario_index": index})
+        record = video_dir is not None and (video_episodes is None or k < int(video_episodes))
+        info, frames = _run_episode(env, base, policy, rng, obs, record)
+    except Exception as e:  # noqa: BLE001 - one bad scenario is its own failure, never the batch's
+        session = getattr(base, "session", None)
+        if session is not None:  # the next episode starts a clean SUMO
+            try:
+                session.close()
+            except Exception:  # noqa: BLE001 - closing a broken session may fail too
+                pass
+        return {"episode": k, "scenario_index": index, "scenario_id": _scenario_name(base, index),
+                "simulation_error": failure_message(e)}
+    ep = info["episode"]
+    row = {**{c: ep[c] for c in EPISODE_COLUMNS}, "episode": k, "scenario_index": index,
+           "outcome": ep.get("outcome", ""), "simulation_error": info.get("simulation_error", "")}
+    if record:
+        from .video import episode_outcome, safe_name, write_video
+
+        outcome = episode_outcome(ep, row["simulation_error"])
+        stem = Path(video_dir) / f"{safe_name(ep['scenario_id'])}_ep{k:03d}_{outcome}"
+        row["video"] = write_video(frames, stem, fps=base.metadata["render_fps"], fmt=video_format).name
+    return row
+
+
+def _scenario_name(base: Any, index: int) -> str:
+    sources = getattr(base, "_sources", ())
+    source = sources[index] if index < len(sources) else None
+    if source is None:
+        return ""
+    return str(getattr(source, "scenario_id", None) or Path(str(source)).stem)
+
+
+def failure_message(e: BaseException) -> str:
+    """One line: the exception's text (its type for an unexpected kind, whose text alone may not say)."""
+    text = " ".join(str(e).split())
+    if isinstance(e, (RuntimeError, ValueError, OSError)):
+        return text or type(e).__name__
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def failure_cause(message: str) -> str:
+    """The cause of a failure message, for counting: the text after the last `PATH: FIELD:` prefix
+    (`ScenarioError`'s format), numbers and quoted values dropped, `[screened out]` kept."""
+    import re
+
+    text = str(message)
+    parts = [p.strip() for p in text.split(": ") if p.strip()]
+    cause = parts[-1] if parts else text
+    if len(parts) >= 2 and len(cause) < 12:  # a bare value after the cause ("got 3"): keep the clause before
+        cause = f"{parts[-2]}: {cause}"
+    cause = re.sub(r"'[^']*'|\"[^\"]*\"", "...", cause)
+    return re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "N", cause)
+
+
+class _RowSink:
+    """Appends rows to a CSV as they come (header `ROW_COLUMNS`), flushed after each: what an interrupted or
+    failing run finished is kept. No file when `path` is None."""
+
+    def __init__(self, path: str | os.PathLike | None) -> None:
+        self._file = None
+        if path is not None:
+            import csv
+
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(path, "w", newline="", encoding="utf-8")
+            self._writer = csv.DictWriter(self._file, fieldnames=list(ROW_COLUMNS), extrasaction="ignore")
+            self._writer.writeheader()
+            self._file.flush()
+
+    def write(self, row: dict) -> None:
+        if self._file is not None:
+            self._writer.writerow({c: row.get(c, "") for c in ROW_COLUMNS})
+            self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
 
 def _run_episode(env: Any, base: Any, policy: Any, rng: np.random.Generator, obs: np.ndarray,
