@@ -203,7 +203,10 @@ class ScenarioDrivingEnv(gym.Env):
         s_m, lat_m, ref_heading = prep.reference.project(x0, y0, 0.0)
         self.ep = EpisodeState(index, sumo_seed, s_m, lat_m, ref_heading, s_max_m=max(s_m, 0.0))
         self.rules.start(prep, self.ep)
-        self.traffic = BackgroundTraffic(prep.objects, prep.plans, self.traffic_mode)
+        # MetaDrive's spawn rule holds back logged vehicles on the ego, except when the ego itself is replayed
+        spawn_filter = self.config.spawn_filter and self.config.ego_control != "log_replay"
+        self.traffic = BackgroundTraffic(prep.objects, prep.plans, self.traffic_mode, spawn_filter=spawn_filter)
+        self.traffic.admit(prep.first_step, x0, y0, h0)
         self._use_sumo = self.traffic_mode == "reactive"
         if self._use_sumo:  # replay needs no SUMO: nothing in it reacts to anything
             self._start_sumo(prep, sumo_seed)
@@ -261,6 +264,8 @@ class ScenarioDrivingEnv(gym.Env):
                 self._place_ego()
                 self.traffic.before_step(log_step)
                 self.session.step()
+            ego = self.ego.state
+            self.traffic.admit(log_step, ego.x, ego.y, ego.heading)
             return self.traffic.frame(log_step), None
         except (SimulationError, TraCIException) as e:
             sim_error = str(e) if isinstance(e, SimulationError) else str(SimulationError(

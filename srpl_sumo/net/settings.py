@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from ..utils import checks
 
-CONVERTER_VERSION = "4"
+CONVERTER_VERSION = "5"
 """Bumped whenever the conversion changes its output for the same scenario and settings."""
 
 

@@ -53,6 +53,11 @@ EGO_BRAKE_MPS2 = 4.0
 EGO_MIN_GAP_M = 2.0
 """Their speed is capped so that, one step on, braking at EGO_BRAKE_MPS2 stops them EGO_MIN_GAP_M short of
 the ego (a kinematic limit: SUMO's car following does the same, but only on the ego's matched lane)."""
+SPAWN_AHEAD_M = 8.0
+SPAWN_BESIDE_M = 2.0
+"""MetaDrive's spawn rule (`ScenarioTrafficManager.GENERATION_FORWARD_CONSTRAINT` / `_SIDE_CONSTRAINT`): a logged
+vehicle whose centre lies within SPAWN_AHEAD_M ahead or behind and SPAWN_BESIDE_M beside the ego's centre, in
+the ego's frame, is not put in the scene; it is tried again every step."""
 
 
 @dataclass(frozen=True)
@@ -164,11 +169,15 @@ def reactive_plans(objects: LoggedObjects, plans: Sequence[object]) -> list[Reac
 class BackgroundTraffic:
     """Steps the background objects of one episode and reports every object present."""
 
-    def __init__(self, objects: LoggedObjects, plans: Sequence[ReactivePlan], mode: str) -> None:
+    def __init__(self, objects: LoggedObjects, plans: Sequence[ReactivePlan], mode: str,
+                 spawn_filter: bool = False) -> None:
         if mode not in TRAFFIC_MODES:
             raise ValueError(f"traffic: must be one of {TRAFFIC_MODES}, got {mode!r}")
         self.objects = objects
         self.mode = mode
+        self.spawn_filter = bool(spawn_filter)
+        self._shown = np.zeros(len(objects.ids), dtype=bool)
+        """With `spawn_filter`: the replayed objects in the scene now (`admit`)."""
         self.plans = list(plans) if mode == "reactive" else []
         reactive_rows = np.array([p.row for p in self.plans], dtype=np.int64)
         self._replay_mask = np.ones(len(objects.ids), dtype=bool)
@@ -319,8 +328,33 @@ class BackgroundTraffic:
             pass  # already arrived at its route's end
         self._subscribed.discard(vid)
 
+    def admit(self, step: int, ego_x: float, ego_y: float, ego_heading: float) -> None:
+        """MetaDrive's spawn rule for the replayed objects at `step` (a no-op without `spawn_filter`): an object
+        in the scene stays while its log is valid (leaving at a gap, to be admitted again); one not in it
+        enters at its first valid step, unless it is a vehicle whose logged centre lies within
+        SPAWN_AHEAD_M / SPAWN_BESIDE_M of the ego's centre in the ego's frame (`ego_heading`, radians): then
+        it is tried again next step. Pedestrians, cyclists and other objects are never held back. Call once
+        per step, with the ego's pose at that step, before `frame`."""
+        if not self.spawn_filter:
+            return
+        o = self.objects
+        if step >= o.num_steps:
+            self._shown[:] = False
+            return
+        valid = o.valid[:, step] & self._replay_mask
+        shown = self._shown & valid
+        new = np.flatnonzero(valid & ~shown)
+        if len(new):
+            centre = o.corners[new, step].mean(axis=1)
+            dx, dy = centre[:, 0] - ego_x, centre[:, 1] - ego_y
+            c, sn = math.cos(ego_heading), math.sin(ego_heading)
+            near = (np.abs(dx * c + dy * sn) < SPAWN_AHEAD_M) & (np.abs(dy * c - dx * sn) < SPAWN_BESIDE_M)
+            shown[new[~(near & (o.kind[new] == KIND_VEHICLE))]] = True
+        self._shown = shown
+
     def frame(self, step: int) -> ObjectFrame:
-        """Every object present now: replayed ones from the log, reactive ones from SUMO's subscriptions."""
+        """Every object present now: replayed ones from the log (with `spawn_filter`, those `admit` let in),
+        reactive ones from SUMO's subscriptions."""
         if self._pending:  # subscribe only once inserted: a vehicle refused at insertion breaks subscriptions
             for vid in self.sumo.simulation.getDepartedIDList():
                 if self._pending.pop(vid, None) is not None:
@@ -331,7 +365,8 @@ class BackgroundTraffic:
                 self._pending.pop(vid)
                 self._remove(vid)
                 self._fall_back(self._row_of[vid])
-        replay = self.objects.frame(step, self.replay_rows)
+        rows = self.replay_rows[self._shown[self.replay_rows]] if self.spawn_filter else self.replay_rows
+        replay = self.objects.frame(step, rows)
         if not self._subscribed:
             return replay
         rows_list, values_list = [], []
