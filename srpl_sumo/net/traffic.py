@@ -170,6 +170,68 @@ def plan_vehicle(track: Track, net, index: LaneIndex, connections: dict[tuple[st
                        lane_id, pos, last, on_road, fit, on_network)
 
 
+def _fit_all(xy: np.ndarray, edges: tuple[str, ...], net, connections: dict[tuple[str, str], list[np.ndarray]],
+             fit_m: float) -> float:
+    """Fraction of `xy` within `fit_m` of the route's lanes and its junction links (positions inside a
+    junction included, which `route_fit` leaves to the lanes heading their way)."""
+    import shapely
+
+    lines = [np.asarray(lane.getShape())[:, :2] for e in edges for lane in net.getEdge(e).getLanes()]
+    for a, b in pairwise(edges):
+        lines.extend(connections.get((a, b), ()))
+    lines = [ln for ln in lines if len(ln) >= 2]
+    if not lines or not len(xy):
+        return 0.0
+    return float((shapely.distance(shapely.points(xy), shapely.MultiLineString(lines)) <= fit_m).mean())
+
+
+def junction_route(track: Track, edges: tuple[str, ...], net, connections: dict[tuple[str, str], list[np.ndarray]],
+                   settings: NetSettings) -> tuple[tuple[str, ...], float] | None:
+    """A route for a drive that starts or ends inside a junction (or never leaves one), which the lane
+    matcher cannot explain: the matched edges with the junction link before the first and / or after the
+    last that the drive follows, or for no matched edge the one link it follows. The best by the share of
+    all valid positions within `route_fit_m` (`_fit_all`), when that share reaches `route_min_fit`."""
+    import shapely
+
+    xy = track.xy[track.valid & np.isfinite(track.x) & np.isfinite(track.y)]
+    if len(xy) < 2:
+        return None
+    ends = shapely.points(xy[[0, -1]])
+
+    def near_end(key: tuple[str, str]) -> bool:
+        lines = [ln for ln in connections.get(key, ()) if len(ln) >= 2]
+        return bool(lines) and float(shapely.distance(ends, shapely.MultiLineString(lines)).min()) <= settings.route_fit_m
+
+    if edges:
+        before = [()] + [(a,) for (a, b) in connections if b == edges[0] and near_end((a, b))]
+        after = [()] + [(b,) for (a, b) in connections if a == edges[-1] and near_end((a, b))]
+        candidates = [pre + edges + post for pre in before for post in after if pre or post]
+    else:
+        candidates = [key for key in connections if near_end(key)]
+    best: tuple[tuple[str, ...], float] | None = None
+    for route in candidates:
+        if len(set(route)) != len(route):  # a loop back onto the route is no explanation
+            continue
+        fit = _fit_all(xy, route, net, connections, settings.route_fit_m)
+        if fit >= settings.route_min_fit and (best is None or fit > best[1]):
+            best = (route, fit)
+    return best
+
+
+def _ego_through_junction(t: Track, plan: VehiclePlan, net, connections: dict[tuple[str, str], list[np.ndarray]],
+                          s: NetSettings) -> VehiclePlan:
+    """The ego's plan with a junction route (`junction_route`) when the matched route is not used."""
+    if plan.route_id or plan.kind == "off_map":
+        return plan
+    found = junction_route(t, plan.route_edges if plan.route_connected else (), net, connections, s)
+    if found is None:
+        return plan
+    edges, fit = found
+    lane, pos = _depart(t, plan.depart_step, net, edges[0])
+    return VehiclePlan(t.id, plan.kind, "ego_route", edges, True, plan.depart_step, lane, pos, plan.arrival_step,
+                       plan.valid_fraction_on_road, fit, plan.on_network_fraction)
+
+
 def plan_traffic(scenario: Scenario, net, drivable: DrivableArea, settings: NetSettings | None = None,
                  connections: dict[tuple[str, str], list[np.ndarray]] | None = None
                  ) -> tuple[tuple[VehiclePlan, ...], VehiclePlan | None]:
@@ -194,6 +256,7 @@ def plan_traffic(scenario: Scenario, net, drivable: DrivableArea, settings: NetS
                 ego_plan = VehiclePlan(t.id, ego_plan.kind, "ego_route" if ok else None, edges, connected,
                                        ego_plan.depart_step, lane, pos, ego_plan.arrival_step,
                                        ego_plan.valid_fraction_on_road, fit, on_network)
+            ego_plan = _ego_through_junction(t, ego_plan, net, connections, s)
             continue
         plans.append(plan_vehicle(t, net, index, connections, drivable, s, f"r{i}"))
     return tuple(plans), ego_plan

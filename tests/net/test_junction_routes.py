@@ -1,0 +1,54 @@
+"""An ego whose logged drive starts inside a junction is routed through the junction link
+it follows (reduced from the real WOMD egos 1e1217cdaa30b56a and 2534178de11ea71e, which were unroutable)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from srpl_sumo.net import convert
+from srpl_sumo.scenario.model import Lane, MapData, ObjectType, Scenario, Track
+
+
+def _line(p0, p1, n=20):
+    return np.linspace(p0, p1, n)
+
+
+def _turn(n=20):
+    """The right turn's centreline from the west road's end (-8, 0) to the north road's start (0, 8)."""
+    a = np.linspace(-np.pi / 2, 0.0, n)
+    return np.stack([-8.0 + 8.0 * np.sin(a + np.pi / 2), 8.0 + 8.0 * np.sin(a)], axis=1) * [1, 1]
+
+
+def _junction(ego_xy: np.ndarray, ego_heading: np.ndarray) -> Scenario:
+    w = np.full(20, 3.6)
+    lanes = (
+        Lane("W", _line((-120, 0), (-8, 0)), w, 13.9, exit_lanes=("IWE", "IWN")),
+        Lane("IWE", _line((-8, 0), (8, 0)), w, 13.9, entry_lanes=("W",), exit_lanes=("E",), is_intersection=True),
+        Lane("IWN", _turn(), w, 13.9, entry_lanes=("W",), exit_lanes=("N",), is_intersection=True),
+        Lane("E", _line((8, 0), (120, 0)), w, 13.9, entry_lanes=("IWE",)),
+        Lane("N", _line((0, 8), (0, 120)), w, 13.9, entry_lanes=("IWN",)),
+    )
+    t = len(ego_xy)
+    ego = Track("ego", ObjectType.VEHICLE, ego_xy[:, 0], ego_xy[:, 1], ego_heading, np.full(t, 3.0), np.zeros(t),
+                np.ones(t, bool), np.full(t, 4.5), np.full(t, 1.9))
+    return Scenario("junction-start", "synthetic-test", 0.1, MapData(lanes=lanes), (ego,), "ego")
+
+
+def _drive_from_inside_the_junction() -> tuple[np.ndarray, np.ndarray]:
+    turn = _turn(40)
+    heading = np.arctan2(*np.gradient(turn, axis=0).T[::-1])
+    wait = np.repeat(turn[20:21], 55, axis=0)  # waits mid-turn for 5.5 s, as the logged drivers did
+    rest = turn[20:]
+    up = _line((0, 8.5), (0, 22), 16)
+    xy = np.concatenate([wait, rest, up])
+    h = np.concatenate([np.full(55, heading[20]), heading[20:], np.full(16, np.pi / 2)])
+    return xy, h
+
+
+def test_drive_starting_inside_a_junction_is_routed_through_its_link(tmp_path):
+    xy, h = _drive_from_inside_the_junction()
+    c = convert(_junction(xy, h), tmp_path)
+    assert c.ego_route_edges, f"unroutable: matched {c.ego_plan.route_edges}, fit {c.ego_plan.route_fit:.2f}"
+    assert len(c.ego_route_edges) == 2  # the west road, then (through the turn) the north road
+    assert c.ego_plan.route_fit >= 0.5
+
