@@ -34,6 +34,8 @@ def _convert_one(path: str, out: str) -> list[dict]:
         scenarios = load_all([path])
     except ScenarioError as e:
         return [{"scenario": Path(path).name, "error": str(e)}]
+    except Exception as e:  # noqa: BLE001 - a reader's unexpected failure is this file's, not the batch's
+        return [{"scenario": Path(path).name, "error": f"{path}: {type(e).__name__}: {' '.join(str(e).split())}"}]
     rows = []
     for sc in scenarios:
         t = time.perf_counter()
@@ -72,9 +74,13 @@ def _convert_cmd(args: argparse.Namespace) -> int:
             bar.update()
     else:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futures = [pool.submit(_convert_one, str(f), args.out) for f in files]
+            futures = {pool.submit(_convert_one, str(f), args.out): f for f in files}
             for fut in as_completed(futures):
-                rows.extend(fut.result())
+                try:
+                    rows.extend(fut.result())
+                except Exception as e:  # noqa: BLE001 - a worker that died takes only its file with it
+                    rows.append({"scenario": Path(futures[fut]).name,
+                                 "error": f"{futures[fut]}: {type(e).__name__}: {' '.join(str(e).split())}"})
                 bar.update()
     bar.close()
     print(format_summary(rows))

@@ -1,5 +1,5 @@
 """An ego whose logged drive starts inside a junction is routed through the junction link
-it follows (reduced from the real WOMD egos 1e1217cdaa30b56a and 2534178de11ea71e, which were unroutable)."""
+it follows (reduced from the real WOMD ego of 1e1217cdaa30b56a, which waits 5 s mid-turn and was unroutable)."""
 
 from __future__ import annotations
 
