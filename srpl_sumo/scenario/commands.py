@@ -54,6 +54,14 @@ def _loaded(paths: list[str]):
     return ok, failed
 
 
+def _screen(path, s, screen_reason) -> str | None:
+    """The screening reason, or this scenario's unexpected failure as one line (the batch goes on)."""
+    try:
+        return screen_reason(s)
+    except Exception as e:  # noqa: BLE001 - one scenario's failure, reported as its line
+        return f"{path}: scenario: cannot be checked ({type(e).__name__}: {' '.join(str(e).split())})"
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     from .io import iter_scenarios
     from .validate import screen_reason
@@ -64,8 +72,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
             if isinstance(s, ScenarioError):
                 _refuse(s)
                 failed += 1
-            elif (reason := screen_reason(s)) is not None:
-                _refuse(f"{reason} [screened out]")
+            elif (reason := _screen(path, s, screen_reason)) is not None:
+                _refuse(reason if "cannot be checked" in reason else f"{reason} [screened out]")
                 failed += 1
             else:
                 print(f"{path}: ok: {s.scenario_id} ({s.dataset}, {s.num_steps} steps of {s.dt_s:g} s, "

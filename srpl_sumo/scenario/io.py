@@ -132,6 +132,8 @@ def iter_scenarios(paths, *, validate: bool = True) -> Iterator[tuple[Path, Scen
                     yield f, s
             except ScenarioError as e:
                 yield f, e
+            except Exception as e:  # noqa: BLE001 - a reader's unexpected failure is this file's, not the batch's
+                yield f, ScenarioError(str(f), "file", f"unreadable ({type(e).__name__}: {' '.join(str(e).split())})")
 
 
 def _stream_file(path: Path, validate: bool) -> Iterator[Scenario]:
