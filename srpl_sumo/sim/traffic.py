@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from ..scenario.model import ObjectType, Scenario
-from .geometry import box_corners
+from .geometry import box_corners, boxes_overlap
 from .session import SumoSession, TraCIException
 
 TRAFFIC_MODES = ("replay", "reactive")
@@ -49,6 +49,8 @@ their stopping distance, when longer)..."""
 EGO_LATERAL_MARGIN_M = 0.3
 """...and within their own half width plus this of their heading line (the lanes they sweep), so a
 vehicle behind an ego straddling two lanes, or one merging towards it, brakes for it too."""
+CONTACT_MARGIN_M = 0.3
+"""A reactive vehicle within this of the ego, where its logged self is not, is handed back to the log."""
 EGO_BRAKE_MPS2 = 4.0
 EGO_MIN_GAP_M = 2.0
 """Their speed is capped so that, one step on, braking at EGO_BRAKE_MPS2 stops them EGO_MIN_GAP_M short of
@@ -184,6 +186,8 @@ class BackgroundTraffic:
         self._replay_mask[reactive_rows] = False
         self.replay_rows = np.flatnonzero(self._replay_mask)
         self.fallback_rows: list[int] = []
+        self.handed_over = 0
+        """Reactive vehicles handed back to the log for a contact with the ego the log does not show."""
         self._subscribed: set[str] = set()
         self._pending: dict[str, int] = {}
         self._last_rows = np.zeros(0, dtype=np.int64)
@@ -369,13 +373,14 @@ class BackgroundTraffic:
         replay = self.objects.frame(step, rows)
         if not self._subscribed:
             return replay
-        rows_list, values_list = [], []
+        rows_list, values_list, vids = [], [], []
         subscribed, active = self._subscribed, self._active
         for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items():  # one read for all vehicles
             pos = r.get(_VAR_POSITION)
             if pos is None or vid not in subscribed or pos[0] < -1e9:  # -1e9: off the network
                 continue
             rows_list.append(active[vid])
+            vids.append(vid)
             values_list.append((pos[0], pos[1], r[_VAR_ANGLE], r[_VAR_SPEED]))
         if not rows_list:
             return replay
@@ -388,9 +393,39 @@ class BackgroundTraffic:
         cx = values[:, 0] - 0.5 * length * np.cos(heading)
         cy = values[:, 1] - 0.5 * length * np.sin(heading)
         corners = box_corners(cx, cy, heading, length, self.objects.mean_width_m[rows])
+        if self._hand_over_contacts(step, rows, vids, cx, cy, corners):
+            return self.frame(step)  # once more, the handed-over vehicles now replayed
         return ObjectFrame(np.concatenate([replay.corners, corners]),
                            np.concatenate([replay.kind, self.objects.kind[rows]]),
                            np.concatenate([replay.speed_mps, values[:, 3]]))
+
+    def _hand_over_contacts(self, step: int, rows: np.ndarray, vids: list[str], cx: np.ndarray, cy: np.ndarray,
+                            corners: np.ndarray) -> bool:
+        """Reactive vehicles whose SUMO box (grown by CONTACT_MARGIN_M a side) touches the ego's while their
+        logged box does not are handed back to the log: SUMO's drift from the log (a departure off the
+        logged spot, a lane the logged driver straddled) must not drive into a driver where the log shows
+        no contact. True when any was handed over."""
+        pose = self._ego.pose if self._ego is not None else None
+        if pose is None or step >= self.objects.num_steps:
+            return False
+        x, y, h, length_m, width_m = pose
+        near = np.flatnonzero(np.hypot(cx - x, cy - y) < 0.5 * (length_m + self.objects.mean_length_m[rows]) + 2.0)
+        if len(near) == 0:
+            return False
+        m = CONTACT_MARGIN_M
+        ego = box_corners(x, y, h, length_m + 2 * m, width_m + 2 * m)[0]
+        touching = near[boxes_overlap(ego, corners[near])]
+        if len(touching) == 0:
+            return False
+        logged = self.objects.corners[rows[touching], step]
+        in_log = boxes_overlap(ego, logged) & self.objects.valid[rows[touching], step]
+        handed = [int(k) for k in touching[~in_log]]
+        for k in handed:
+            self._remove(vids[k])
+            self._fall_back(int(rows[k]))
+            self._shown[int(rows[k])] = True
+            self.handed_over += 1
+        return bool(handed)
 
     @property
     def num_active(self) -> int:
