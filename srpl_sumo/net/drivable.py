@@ -127,8 +127,9 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
     if not geom.is_empty:
         if s.drivable_close_m > 0:
             geom = geom.buffer(s.drivable_close_m, quad_segs=2).buffer(-s.drivable_close_m, quad_segs=2)
-        if s.drivable_simplify_m > 0:
-            geom = geom.simplify(s.drivable_simplify_m)
+        if s.drivable_simplify_m > 0:  # simplifying cuts up to its tolerance off convex bends: given back
+            geom = geom.simplify(s.drivable_simplify_m).buffer(s.drivable_simplify_m, join_style="mitre",
+                                                               mitre_limit=2.0)
         geom = shapely.make_valid(geom)
         geom = shapely.union_all([g for g in shapely.get_parts(geom) if g.geom_type == "Polygon"])
     shapely.prepare(geom)

@@ -91,13 +91,17 @@ class RayCaster:
 
 
 def _strips(pts: np.ndarray, near: np.ndarray, far: np.ndarray, ok: np.ndarray, lane_of: np.ndarray) -> list:
-    """Quads between consecutive samples of one lane where both are `ok`."""
+    """Quads between consecutive samples of one lane where both are `ok`. On the inner side of a curve the
+    two rays cross and the quad is a bow-tie: its convex hull is the strip between them (dropping it left
+    gaps that logged drivers cutting a bend were judged off road in)."""
     i = np.flatnonzero(ok[:-1] & ok[1:] & (lane_of[:-1] == lane_of[1:]))
     if len(i) == 0:
         return []
     quads = np.stack([near[i], near[i + 1], far[i + 1], far[i], near[i]], axis=1)
     g = shapely.polygons(quads)
-    return g[shapely.is_valid(g) & (shapely.area(g) > 0)].tolist()
+    bad = ~shapely.is_valid(g)
+    g[bad] = shapely.convex_hull(g[bad])
+    return g[shapely.area(g) > 0].tolist()
 
 
 def stacked(samples: list[tuple[np.ndarray, np.ndarray, float]]) -> tuple[np.ndarray, ...]:
