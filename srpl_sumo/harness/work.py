@@ -94,10 +94,12 @@ def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any
     if broken.all():
         errors = df.get("simulation_error", pd.Series(["?"])).astype(str)
         raise RuntimeError(f"{out.name}: no episode could be run (first error: {errors.iloc[0]})")
+    failed = [f"{sid}: {err}" for sid, err in zip(df.loc[broken, "scenario_id"].fillna("").astype(str),
+                                                   df.loc[broken, "simulation_error"].fillna("").astype(str))]
     df = df[~broken].reset_index(drop=True)  # pairing by scenario_id drops the missing ones from the tests
     check_episodes(df, f"{out.name}/episodes.csv")
     atomic_write_text(out / "episodes.csv", df.to_csv(index=False))
-    return {"episodes": len(df), "failed_episodes": int(broken.sum()), "val_hash": split["val_hash"]}
+    return {"episodes": len(df), "failed_episodes": int(broken.sum()), "failed": failed, "val_hash": split["val_hash"]}
 
 
 def obs_cell(p: ObsParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
