@@ -126,16 +126,16 @@ def failure_message(e: BaseException) -> str:
 
 
 def failure_cause(message: str) -> str:
-    """The cause of a failure message, for counting: the text after the last `PATH: FIELD:` prefix
-    (`ScenarioError`'s format), numbers and quoted values dropped, `[screened out]` kept."""
+    """The cause of a failure message, for counting: without its `PATH: FIELD:` prefix (`ScenarioError`'s
+    format), quoted values and numbers replaced, so that the same cause in two scenes reads the same."""
     import re
 
-    text = str(message)
-    parts = [p.strip() for p in text.split(": ") if p.strip()]
-    cause = parts[-1] if parts else text
-    if len(parts) >= 2 and len(cause) < 12:  # a bare value after the cause ("got 3"): keep the clause before
-        cause = f"{parts[-2]}: {cause}"
-    cause = re.sub(r"'[^']*'|\"[^\"]*\"", "...", cause)
+    parts = [p.strip() for p in str(message).split(": ")]
+    if len(parts) > 1 and ("/" in parts[0] or re.search(r"\.(pkl|json|tfrecord\S*|pb)$", parts[0])):
+        parts = parts[1:]
+    if len(parts) > 1 and re.fullmatch(r"[a-z_]\w*(\[[^\]]*\])?(\.\w+(\[[^\]]*\])?)*", parts[0]):
+        parts = parts[1:]  # the field (tracks[12], objects[0].position); exception class names stay
+    cause = re.sub(r"'[^']*'|\"[^\"]*\"", "...", ": ".join(parts))
     return re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "N", cause)
 
 

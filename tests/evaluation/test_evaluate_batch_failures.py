@@ -47,5 +47,5 @@ def test_a_scene_failing_mid_batch_leaves_every_other_row(shared_scenarios, tmp_
 def test_failures_are_counted_by_cause():
     a = failure_cause("/d/a.json: tracks[12]: parked ego: logged path 0.4 m [screened out]")
     b = failure_cause("/d/b.json: tracks[7]: parked ego: logged path 1.9 m [screened out]")
-    assert a == b and "parked ego" in a or "logged path" in a
+    assert a == b and a.startswith("parked ego: logged path")
     assert failure_cause("x.pkl: GEOSException: TopologyException: Ring edge missing at 3 4") != a
