@@ -17,8 +17,10 @@ from ..scenario.model import Scenario
 from ..utils.io import atomic_write
 from . import road_surface
 from .lane_graph import _clean_xy, _lane_width
-from .outline import boundary_segments
 from .settings import NetSettings
+from .shapes import boundary_segments, polygon_from, robust_union
+
+__all__ = ["DrivableArea", "boundary_segments", "build_drivable_area"]
 
 _ROAD_AREA_KINDS = ("driveway", "speed_bump", "parking", "parking_lot", "carpark_area", "drivable_area")
 """Area kinds (any case) that are road surface: WOMD/GPUDrive driveways and speed bumps, car parks and
@@ -33,6 +35,9 @@ class DrivableArea:
     """Polygon or MultiPolygon, prepared (shapely 2) for fast point queries."""
     boundary_segments: np.ndarray
     """(M, 4) float64 `[x0, y0, x1, y1]`: the simplified exterior and interior rings."""
+    parts_dropped: int = 0
+    """Surface parts GEOS could not union even after repair and snapping (`shapes.robust_union`; 0 on every
+    real scene seen). Not stored with the area: the conversion report keeps it."""
 
     def contains(self, xy: np.ndarray) -> np.ndarray:
         """(N, 2) points -> (N,) bool, True inside or on the boundary."""
@@ -87,7 +92,9 @@ def _lane_surfaces(scenario: Scenario, s: NetSettings) -> list:
         line = shapely.LineString(xy) if len(xy) >= 2 else shapely.Point(xy[0])
         parts.append(line.buffer(width / 2 + s.drivable_margin_m, quad_segs=4))
         if lane.polygon is not None and len(lane.polygon) >= 3:
-            parts.append(shapely.make_valid(shapely.Polygon(lane.polygon)).buffer(s.drivable_margin_m, quad_segs=2))
+            poly = polygon_from(lane.polygon)
+            if not poly.is_empty:
+                parts.append(poly.buffer(s.drivable_margin_m, quad_segs=2))
     return parts
 
 
@@ -98,7 +105,7 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
     (see `road_surface`); slivers closed, simplified."""
     s = settings or NetSettings()
     parts = _lane_surfaces(scenario, s)
-    lane_surface = shapely.union_all(parts) if parts else shapely.Polygon()
+    lane_surface, dropped = robust_union(parts)
     edges = road_surface.edge_segments(scenario)
     kerbs = road_surface.edge_segments(scenario, outlines=False)  # outlines fill their faces whole
     samples = _lane_samples(scenario, s) if (s.shoulder_reach_m > 0 or s.lane_gap_fill_m > 0) else []
@@ -108,24 +115,24 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
     if s.drivable_include_driveways:
         for area in scenario.map.other_areas:
             if area.kind.lower() in _ROAD_AREA_KINDS and len(area.points) >= 3:
-                parts.append(shapely.make_valid(shapely.Polygon(area.points)))
+                parts.append(polygon_from(area.points))
     evidence = road_surface.vehicle_evidence(scenario, s)
     if evidence is not None:
         parts.append(evidence)
     if s.drivable_road_edge_rings:
         support = lane_surface if evidence is None else shapely.union(lane_surface, evidence)
         parts.extend(road_surface.ring_faces(scenario, support))
-    if not parts:
-        geom = shapely.Polygon()
-    else:
-        geom = shapely.union_all(parts)
+    geom, more = robust_union(parts)
+    dropped = max(dropped, more)
+    if not geom.is_empty:
         if s.drivable_close_m > 0:
             geom = geom.buffer(s.drivable_close_m, quad_segs=2).buffer(-s.drivable_close_m, quad_segs=2)
-        if s.drivable_simplify_m > 0:
-            geom = geom.simplify(s.drivable_simplify_m)
+        if s.drivable_simplify_m > 0:  # simplifying cuts up to its tolerance off convex bends: given back
+            geom = geom.simplify(s.drivable_simplify_m).buffer(s.drivable_simplify_m, join_style="mitre",
+                                                               mitre_limit=2.0)
         geom = shapely.make_valid(geom)
         geom = shapely.union_all([g for g in shapely.get_parts(geom) if g.geom_type == "Polygon"])
     shapely.prepare(geom)
     segments = boundary_segments(geom)
     segments.setflags(write=False)
-    return DrivableArea(geom, segments)
+    return DrivableArea(geom, segments, parts_dropped=dropped)

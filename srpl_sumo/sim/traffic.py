@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from ..scenario.model import ObjectType, Scenario
-from .geometry import box_corners
+from .geometry import box_corners, boxes_overlap
 from .session import SumoSession, TraCIException
 
 TRAFFIC_MODES = ("replay", "reactive")
@@ -49,10 +49,17 @@ their stopping distance, when longer)..."""
 EGO_LATERAL_MARGIN_M = 0.3
 """...and within their own half width plus this of their heading line (the lanes they sweep), so a
 vehicle behind an ego straddling two lanes, or one merging towards it, brakes for it too."""
+CONTACT_MARGIN_M = 0.3
+"""A reactive vehicle within this of the ego, where its logged self is not, is handed back to the log."""
 EGO_BRAKE_MPS2 = 4.0
 EGO_MIN_GAP_M = 2.0
 """Their speed is capped so that, one step on, braking at EGO_BRAKE_MPS2 stops them EGO_MIN_GAP_M short of
 the ego (a kinematic limit: SUMO's car following does the same, but only on the ego's matched lane)."""
+SPAWN_AHEAD_M = 8.0
+SPAWN_BESIDE_M = 2.0
+"""MetaDrive's spawn rule (`ScenarioTrafficManager.GENERATION_FORWARD_CONSTRAINT` / `_SIDE_CONSTRAINT`): a logged
+vehicle whose centre lies within SPAWN_AHEAD_M ahead or behind and SPAWN_BESIDE_M beside the ego's centre, in
+the ego's frame, is not put in the scene; it is tried again every step."""
 
 
 @dataclass(frozen=True)
@@ -164,17 +171,23 @@ def reactive_plans(objects: LoggedObjects, plans: Sequence[object]) -> list[Reac
 class BackgroundTraffic:
     """Steps the background objects of one episode and reports every object present."""
 
-    def __init__(self, objects: LoggedObjects, plans: Sequence[ReactivePlan], mode: str) -> None:
+    def __init__(self, objects: LoggedObjects, plans: Sequence[ReactivePlan], mode: str,
+                 spawn_filter: bool = False) -> None:
         if mode not in TRAFFIC_MODES:
             raise ValueError(f"traffic: must be one of {TRAFFIC_MODES}, got {mode!r}")
         self.objects = objects
         self.mode = mode
+        self.spawn_filter = bool(spawn_filter)
+        self._shown = np.zeros(len(objects.ids), dtype=bool)
+        """With `spawn_filter`: the replayed objects in the scene now (`admit`)."""
         self.plans = list(plans) if mode == "reactive" else []
         reactive_rows = np.array([p.row for p in self.plans], dtype=np.int64)
         self._replay_mask = np.ones(len(objects.ids), dtype=bool)
         self._replay_mask[reactive_rows] = False
         self.replay_rows = np.flatnonzero(self._replay_mask)
         self.fallback_rows: list[int] = []
+        self.handed_over = 0
+        """Reactive vehicles handed back to the log for a contact with the ego the log does not show."""
         self._subscribed: set[str] = set()
         self._pending: dict[str, int] = {}
         self._last_rows = np.zeros(0, dtype=np.int64)
@@ -319,8 +332,33 @@ class BackgroundTraffic:
             pass  # already arrived at its route's end
         self._subscribed.discard(vid)
 
+    def admit(self, step: int, ego_x: float, ego_y: float, ego_heading: float) -> None:
+        """MetaDrive's spawn rule for the replayed objects at `step` (a no-op without `spawn_filter`): an object
+        in the scene stays while its log is valid (leaving at a gap, to be admitted again); one not in it
+        enters at its first valid step, unless it is a vehicle whose logged centre lies within
+        SPAWN_AHEAD_M / SPAWN_BESIDE_M of the ego's centre in the ego's frame (`ego_heading`, radians): then
+        it is tried again next step. Pedestrians, cyclists and other objects are never held back. Call once
+        per step, with the ego's pose at that step, before `frame`."""
+        if not self.spawn_filter:
+            return
+        o = self.objects
+        if step >= o.num_steps:
+            self._shown[:] = False
+            return
+        valid = o.valid[:, step] & self._replay_mask
+        shown = self._shown & valid
+        new = np.flatnonzero(valid & ~shown)
+        if len(new):
+            centre = o.corners[new, step].mean(axis=1)
+            dx, dy = centre[:, 0] - ego_x, centre[:, 1] - ego_y
+            c, sn = math.cos(ego_heading), math.sin(ego_heading)
+            near = (np.abs(dx * c + dy * sn) < SPAWN_AHEAD_M) & (np.abs(dy * c - dx * sn) < SPAWN_BESIDE_M)
+            shown[new[~(near & (o.kind[new] == KIND_VEHICLE))]] = True
+        self._shown = shown
+
     def frame(self, step: int) -> ObjectFrame:
-        """Every object present now: replayed ones from the log, reactive ones from SUMO's subscriptions."""
+        """Every object present now: replayed ones from the log (with `spawn_filter`, those `admit` let in),
+        reactive ones from SUMO's subscriptions."""
         if self._pending:  # subscribe only once inserted: a vehicle refused at insertion breaks subscriptions
             for vid in self.sumo.simulation.getDepartedIDList():
                 if self._pending.pop(vid, None) is not None:
@@ -331,16 +369,18 @@ class BackgroundTraffic:
                 self._pending.pop(vid)
                 self._remove(vid)
                 self._fall_back(self._row_of[vid])
-        replay = self.objects.frame(step, self.replay_rows)
+        rows = self.replay_rows[self._shown[self.replay_rows]] if self.spawn_filter else self.replay_rows
+        replay = self.objects.frame(step, rows)
         if not self._subscribed:
             return replay
-        rows_list, values_list = [], []
+        rows_list, values_list, vids = [], [], []
         subscribed, active = self._subscribed, self._active
         for vid, r in self.sumo.vehicle.getAllSubscriptionResults().items():  # one read for all vehicles
             pos = r.get(_VAR_POSITION)
             if pos is None or vid not in subscribed or pos[0] < -1e9:  # -1e9: off the network
                 continue
             rows_list.append(active[vid])
+            vids.append(vid)
             values_list.append((pos[0], pos[1], r[_VAR_ANGLE], r[_VAR_SPEED]))
         if not rows_list:
             return replay
@@ -353,9 +393,39 @@ class BackgroundTraffic:
         cx = values[:, 0] - 0.5 * length * np.cos(heading)
         cy = values[:, 1] - 0.5 * length * np.sin(heading)
         corners = box_corners(cx, cy, heading, length, self.objects.mean_width_m[rows])
+        if self._hand_over_contacts(step, rows, vids, cx, cy, corners):
+            return self.frame(step)  # once more, the handed-over vehicles now replayed
         return ObjectFrame(np.concatenate([replay.corners, corners]),
                            np.concatenate([replay.kind, self.objects.kind[rows]]),
                            np.concatenate([replay.speed_mps, values[:, 3]]))
+
+    def _hand_over_contacts(self, step: int, rows: np.ndarray, vids: list[str], cx: np.ndarray, cy: np.ndarray,
+                            corners: np.ndarray) -> bool:
+        """Reactive vehicles whose SUMO box (grown by CONTACT_MARGIN_M a side) touches the ego's while their
+        logged box does not are handed back to the log: SUMO's drift from the log (a departure off the
+        logged spot, a lane the logged driver straddled) must not drive into a driver where the log shows
+        no contact. True when any was handed over."""
+        pose = self._ego.pose if self._ego is not None else None
+        if pose is None or step >= self.objects.num_steps:
+            return False
+        x, y, h, length_m, width_m = pose
+        near = np.flatnonzero(np.hypot(cx - x, cy - y) < 0.5 * (length_m + self.objects.mean_length_m[rows]) + 2.0)
+        if len(near) == 0:
+            return False
+        m = CONTACT_MARGIN_M
+        ego = box_corners(x, y, h, length_m + 2 * m, width_m + 2 * m)[0]
+        touching = near[boxes_overlap(ego, corners[near])]
+        if len(touching) == 0:
+            return False
+        logged = self.objects.corners[rows[touching], step]
+        in_log = boxes_overlap(ego, logged) & self.objects.valid[rows[touching], step]
+        handed = [int(k) for k in touching[~in_log]]
+        for k in handed:
+            self._remove(vids[k])
+            self._fall_back(int(rows[k]))
+            self._shown[int(rows[k])] = True
+            self.handed_over += 1
+        return bool(handed)
 
     @property
     def num_active(self) -> int:
