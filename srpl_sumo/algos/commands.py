@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..env.registration import RULES
+from ..env.registration import RULES, TASK_NAMES
 from .config import DRIVING_COST_LIMIT, DRIVING_ENV_ID, TrainConfig
 from .registry import ALGORITHMS
 
@@ -20,10 +20,14 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--scenarios", nargs="+", type=Path, metavar="PATH", help="scenario files or folders")
     src.add_argument("--synthetic", metavar="FLAVOUR", help="a synthetic scenario set instead of files")
     p.add_argument("--env-id", default=DRIVING_ENV_ID, help=f"Gymnasium id (default {DRIVING_ENV_ID})")
-    p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=RULES, default="metadrive",
-                   help="task rules: MetaDrive 0.4.3 ScenarioEnv's (default, as the matrix presets) or the "
-                        "study's text (DESIGN.md, 'Why agents learned late')")
+    p.add_argument("--task", choices=TASK_NAMES, default="paper",
+                   help="task profile (env.config.task_config): paper (default) or metadrive, MetaDrive 0.4.3 "
+                        "ScenarioEnv's observation, action, ego response, traffic and rules together")
+    p.add_argument("--traffic", choices=("reactive", "replay"), default=None,
+                   help="background traffic (default: the task's, reactive for paper, replay for metadrive)")
+    p.add_argument("--rules", choices=RULES, default=None,
+                   help="task rules, overriding the task's: MetaDrive 0.4.3 ScenarioEnv's (default under both "
+                        "tasks, as the matrix presets) or the study's text (DESIGN.md, 'Why agents learned late')")
     p.add_argument("--steps", type=int, default=3_840_000, help="total env steps over all workers")
     p.add_argument("--steps-per-epoch", type=int, default=20_000)
     p.add_argument("--seed", type=int, default=0)
@@ -58,7 +62,10 @@ def _train(args: argparse.Namespace) -> int:
         if not args.scenarios and not args.synthetic:
             print("srpl-sumo train: --scenarios or --synthetic is required for the driving env", file=sys.stderr)
             return 2
-        env_kwargs = {"traffic": args.traffic, "rules": args.rules}
+        from ..env.config import TASK_TRAFFIC
+
+        env_kwargs = {"task": args.task, "traffic": args.traffic or TASK_TRAFFIC[args.task],
+                      "rules": args.rules or "metadrive"}
         if args.scenarios:
             env_kwargs["scenarios"] = [str(p) for p in args.scenarios]
         else:

@@ -10,6 +10,8 @@ RULES = ("paper", "metadrive", "paper_clamped")
 ScenarioEnv's rules with the study's weights; `paper_clamped`, the study's text with MetaDrive's
 `no_negative_reward` clamp on the dense part of the step reward (progress, heading, lateral), the terminal
 +10 / -5 added after it: a named option, not the protocol (DESIGN.md, "Why agents learned late")."""
+TASK_NAMES = ("paper", "metadrive")
+"""The task profiles' names (`env.config.TASKS`), for command-line parsers, which must not import the env (libsumo)."""
 
 
 def register_envs() -> None:

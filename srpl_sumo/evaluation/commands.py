@@ -5,17 +5,24 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..env.registration import RULES
+from ..env.registration import RULES, TASK_NAMES
+
+_TASK_HELP = ("task profile (env.config.task_config): paper or metadrive (default: the policy file's task, else "
+              "paper)")
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("evaluate", help="evaluate expert, random or a checkpoint on scenarios")
-    p.add_argument("--policy", required=True, help="expert | random | path to a policy checkpoint (.pt)")
+    p.add_argument("--policy", required=True,
+                   help="expert | random | a policy file (reports/<run>/policies/*.pt) or training checkpoint (.pt)")
     p.add_argument("--scenarios", required=True, nargs="+", help="scenario files or folders")
-    p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
-    p.add_argument("--rules", choices=RULES, default="metadrive",
-                   help="task rules: MetaDrive 0.4.3 ScenarioEnv's (default, as the matrix presets) or the "
-                        "study's text (DESIGN.md, 'Why agents learned late')")
+    p.add_argument("--task", choices=TASK_NAMES, default=None, help=_TASK_HELP)
+    p.add_argument("--traffic", choices=("reactive", "replay"), default=None,
+                   help="default: the policy's, else the task's (reactive for paper, replay for metadrive)")
+    p.add_argument("--rules", choices=RULES, default=None,
+                   help="task rules, overriding the task's: MetaDrive 0.4.3 ScenarioEnv's (default: the policy's, "
+                        "else metadrive, as the matrix presets) or the study's text (DESIGN.md, 'Why agents "
+                        "learned late')")
     p.add_argument("--episodes", type=int, default=None, help="default: each scenario once")
     p.add_argument("--noise", type=float, default=0.0, help="Gaussian lidar noise sigma")
     p.add_argument("--seed", type=int, default=0)
@@ -28,9 +35,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_evaluate)
 
     w = subparsers.add_parser("watch", help="drive one scenario in sumo-gui: expert, random or a checkpoint")
-    w.add_argument("--policy", required=True, help="expert | random | path to a policy checkpoint (.pt)")
+    w.add_argument("--policy", required=True, help="expert | random | a policy file or training checkpoint (.pt)")
     w.add_argument("--scenario", required=True, help="one scenario file")
-    w.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    w.add_argument("--task", choices=TASK_NAMES, default=None, help=_TASK_HELP)
+    w.add_argument("--traffic", choices=("reactive", "replay"), default=None,
+                   help="default: the policy's, else the task's (reactive for paper, replay for metadrive)")
+    w.add_argument("--rules", choices=RULES, default=None, help="task rules (default: the policy's, else metadrive)")
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--cache-root", default="sumo_nets")
     w.add_argument("--delay", type=float, default=100.0, help="sumo-gui delay per step in ms (100: real time)")
@@ -51,7 +61,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.policy not in ("expert", "random"):
         path = Path(args.policy)
         if not path.is_file():
-            print(f"{path}: --policy: no such checkpoint (or use expert / random)", file=sys.stderr)
+            print(f"{path}: --policy: no such policy file or checkpoint (or use expert / random)", file=sys.stderr)
             return 2
         from ..algos import load_policy  # lazy: torch only when a checkpoint is evaluated
 
@@ -60,6 +70,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         except (OSError, ValueError, KeyError, RuntimeError) as e:
             print(f"{path}: --policy: cannot load checkpoint: {e}", file=sys.stderr)
             return 2
+    try:
+        config, traffic = resolve_task(args, policy)
+    except ValueError as e:
+        print(f"{args.policy}: --policy: {e}", file=sys.stderr)
+        return 2
     for s in args.scenarios:
         if not Path(s).exists():
             print(f"{s}: --scenarios: no such file or folder", file=sys.stderr)
@@ -67,17 +82,16 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.video_episodes < 0:
         print(f"--video-episodes: must be >= 0, got {args.video_episodes}", file=sys.stderr)
         return 2
-    from ..env.config import DrivingConfig
-
-    df = evaluate_policy(policy, args.scenarios, traffic=args.traffic, episodes=args.episodes,
+    df = evaluate_policy(policy, args.scenarios, traffic=traffic, episodes=args.episodes,
                          noise_sigma=args.noise, seed=args.seed, cache_root=args.cache_root,
-                         config=DrivingConfig(rules=args.rules), video_dir=args.video,
+                         config=config, video_dir=args.video,
                          video_episodes=args.video_episodes, video_format=args.video_format)
     out = Path(args.out)
     atomic_write(out, lambda p: df.to_csv(p, index=False))
     atomic_write_json(out.with_suffix(out.suffix + ".meta.json"), {
         "command": "evaluate", "policy": str(args.policy), "scenarios": [str(s) for s in args.scenarios],
-        "traffic": args.traffic, "rules": args.rules, "episodes": args.episodes, "noise_sigma": args.noise,
+        "task": config.task, "observation_layout": config.observation_layout, "traffic": traffic,
+        "rules": config.rules, "episodes": args.episodes, "noise_sigma": args.noise,
         "seed": args.seed, "video": args.video, "video_episodes": args.video_episodes if args.video else None,
         "versions": versions()})
     failed = df["simulation_error"].fillna("").astype(str).str.len() > 0
@@ -107,8 +121,9 @@ def _watch(args: argparse.Namespace) -> int:
         return 2
     try:
         policy = load_watch_policy(args.policy)
-        result = watch(policy, args.scenario, traffic=args.traffic, seed=args.seed, cache_root=args.cache_root,
-                       delay_ms=args.delay, max_steps=args.steps, screenshot=args.screenshot, quit_on_end=args.quit)
+        config, traffic = resolve_task(args, policy)
+        result = watch(policy, args.scenario, traffic=traffic, config=config, seed=args.seed,
+                       cache_root=args.cache_root, delay_ms=args.delay, max_steps=args.steps, screenshot=args.screenshot, quit_on_end=args.quit)
     except (ValueError, SimulationError, FileNotFoundError) as e:
         print(" ".join(str(e).split()), file=sys.stderr)
         return 2
@@ -118,6 +133,23 @@ def _watch(args: argparse.Namespace) -> int:
     if "screenshot" in result:
         print(f"wrote {result['screenshot']}")
     return 0
+
+
+def resolve_task(args: argparse.Namespace, policy: object) -> tuple:
+    """(DrivingConfig, traffic) of an evaluation: `--task`, else the policy's task, else paper; `--rules` and
+    `--traffic` override, else the policy's, else metadrive rules and the task's traffic. A policy whose
+    observation layout differs from the env's is refused (ValueError, one line)."""
+    from ..env.config import TASK_TRAFFIC, task_config
+
+    own = getattr(policy, "task", None)
+    task = args.task or own or "paper"
+    env = dict(getattr(policy, "env", None) or {}) if task == own else {}  # the policy's settings, same task only
+    config = task_config(task, rules=args.rules or env.get("rules") or "metadrive")
+    traffic = args.traffic or env.get("traffic") or TASK_TRAFFIC[task]
+    check = getattr(policy, "check_layout", None)
+    if callable(check):
+        check(config.observation_layout, where="env")
+    return config, traffic
 
 
 def summary_table(df) -> str:

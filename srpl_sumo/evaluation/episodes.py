@@ -25,7 +25,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     "expert" replays the logged ego through the same env (`ego_control="log_replay"`); "random"
     draws uniform actions from a generator seeded with `seed`. Lidar noise of `noise_sigma` is added
     by `LidarNoise`. Columns: `EPISODE_COLUMNS` plus episode, scenario_index, outcome (the episode's one
-    outcome), traffic, rules, noise_sigma, seed, simulation_error; with `video_dir`, the first
+    outcome), traffic, task, rules, noise_sigma, seed, simulation_error; with `video_dir`, the first
     `video_episodes` episodes (None: all) are also written as videos there (`evaluation.video`, with the S2C
     distribution in the frames of SRPL agents) and their file names are in a `video` column.
     """
@@ -51,6 +51,13 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     if video_dir is not None:
         kwargs["render_mode"] = "rgb_array"
     base = ScenarioDrivingEnv(**kwargs)
+    check = getattr(policy, "check_layout", None)
+    if callable(check):  # a policy trained on another observation layout is refused before any episode
+        try:
+            check(base.config.observation_layout, where="evaluate_policy")
+        except ValueError:
+            base.close()
+            raise
     env = LidarNoise(base, noise_sigma, base.config.lidar.num_beams) if noise_sigma > 0 else base
     n = base.num_scenarios if episodes is None else int(episodes)
     rng = np.random.default_rng(seed)
@@ -83,6 +90,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
         if c not in df:
             df[c] = np.nan
     df["traffic"] = traffic
+    df["task"] = base.config.task
     df["rules"] = base.config.rules
     df["noise_sigma"] = float(noise_sigma)
     df["seed"] = int(seed)

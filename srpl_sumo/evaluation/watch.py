@@ -22,7 +22,8 @@ ZOOM = 600.0
 
 def watch(policy: Any, scenario: str | os.PathLike, traffic: str = "reactive", seed: int = 0,
           cache_root: str | os.PathLike = "sumo_nets", delay_ms: float = 100.0, max_steps: int | None = None,
-          screenshot: str | os.PathLike | None = None, quit_on_end: bool = False) -> dict[str, Any]:
+          screenshot: str | os.PathLike | None = None, quit_on_end: bool = False,
+          config: Any = None) -> dict[str, Any]:
     """Drive `scenario` once with `policy` ("expert", "random" or an object with `act`) in sumo-gui.
 
     Returns the episode's metrics (`info["episode"]`, or the running totals when `max_steps` cut it)
@@ -32,7 +33,7 @@ def watch(policy: Any, scenario: str | os.PathLike, traffic: str = "reactive", s
     from ..sim.gui import GuiSession
     from .episodes import policy_action
 
-    config = DrivingConfig()
+    config = config or DrivingConfig()  # `config`: the task profile's (`srpl-sumo watch --task`)
     if policy == "expert":
         config = dataclasses.replace(config, ego_control="log_replay")
     env = ScenarioDrivingEnv(scenarios=[scenario], traffic=traffic, sampling="sequential", config=config,
