@@ -98,12 +98,12 @@ def _agent_cells(spec: MatrixSpec, train: TrainParams) -> list[CellParams]:
     agent, train_cell = train.agent, train.cell_id()
     for target in _datasets_evaluated(spec, train.dataset):
         out.append(EvalParams(agent, target.key, target.val_count, 0.0, spec.eval_seed, spec.traffic, train_cell,
-                              spec.rules))
+                              spec.rules, spec.task))
     rob = spec.datasets[0]
     if train.dataset == rob.key:
         count = min(spec.robustness_scenarios, rob.val_count)
-        out += [EvalParams(agent, rob.key, count, sigma, spec.eval_seed, spec.traffic, train_cell, spec.rules)
-                for sigma in spec.robustness_sigmas]
+        out += [EvalParams(agent, rob.key, count, sigma, spec.eval_seed, spec.traffic, train_cell, spec.rules,
+                           spec.task) for sigma in spec.robustness_sigmas]
         if spec.stabilisation_sigmas:
             out.append(StabParams(agent, rob.key, train_cell, spec.stabilisation_sigmas, spec.stabilisation_repeats,
                                   spec.eval_seed))
@@ -112,20 +112,20 @@ def _agent_cells(spec: MatrixSpec, train: TrainParams) -> list[CellParams]:
 
 def matrix_params(spec: MatrixSpec) -> list[CellParams]:
     """Every cell's typed parameters, in expansion order (duplicates possible; `matrix_cells` drops them)."""
-    out: list[CellParams] = [DataParams(d.key, d.source, d.train_count, d.val_count, spec.split_seed)
-                             for d in spec.datasets]
-    out += [EvalParams("expert", d.key, d.val_count, 0.0, spec.eval_seed, spec.traffic, rules=spec.rules)
-            for d in spec.datasets]
+    out: list[CellParams] = [DataParams(d.key, d.source, d.train_count, d.val_count, spec.split_seed, d.split,
+                                        d.split_hash, d.trained) for d in spec.datasets]
+    out += [EvalParams("expert", d.key, d.val_count, 0.0, spec.eval_seed, spec.traffic, rules=spec.rules,
+                       task=spec.task) for d in spec.datasets]
     if spec.stabilisation_sigmas:
         out.append(ObsParams(spec.datasets[0].key, spec.stabilisation_observations, spec.eval_seed, spec.traffic,
-                             spec.rules))
+                             spec.rules, spec.task))
     for ds in spec.trained_datasets:
         for algo in spec.algos:
             for srpl in spec.srpl:
-                for seed in spec.seeds:
+                for seed in spec.seeds_of(algo):
                     out += _agent_cells(spec, TrainParams(
                         ds.key, algo, srpl, seed, spec.total_steps, spec.steps_per_epoch, spec.num_workers,
-                        spec.hidden_sizes, dict(spec.train_overrides), spec.traffic, spec.rules))
+                        spec.hidden_sizes, dict(spec.train_overrides), spec.traffic, spec.rules, spec.task))
     return out
 
 

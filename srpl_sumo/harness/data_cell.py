@@ -280,6 +280,24 @@ def _split_user(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str], l
     return val, train
 
 
+def _split_scenes(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str], list[str]]:
+    """`split="scene"`: `harness.scene_split`'s sides, each taken in place order up to its count; a side is never
+    filled from the other (validation is never trained on). An evaluation-only set's scenes are all validation."""
+    from srpl_sumo.harness.scene_split import scene_split
+
+    fraction = p.val_count / (p.val_count + p.train_count) if p.trained else 1.0
+    split = scene_split(p.source, fraction, p.split_seed,
+                        cache=Path(prep.cache) / "scene_keys.json")
+    if p.split_hash and split.split_hash != p.split_hash:
+        raise ValueError(f"{p.source}: split_hash: the data now splits as {split.split_hash}, the spec recorded "
+                         f"{p.split_hash} (files changed; start another --out)")
+    prep.failed += [{"path": f, "error": r, **({"screened_out": "parked ego"} if "parked ego" in r else {})}
+                    for f, r in split.excluded.items()]
+    val = prep.usable([Item(f) for f in split.val], p.val_count)
+    train = prep.usable([Item(f) for f in split.train], p.train_count)
+    return val, train
+
+
 def _split_synthetic(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str], list[str]]:
     n = p.train_count + p.val_count
     order = np.random.default_rng(int(p.split_seed)).permutation(n)
@@ -313,10 +331,11 @@ def data_cell(p: DataParams, run_dir: Path, out: Path, context: Mapping[str, Any
     prep = _Preparer(cache_root(context), int(context.get("data_jobs", 1)), bool(context.get("cell_progress")),
                      f"convert {p.dataset}", p.train_count + p.val_count, cluster)
     try:
-        val, train = (_split_synthetic if p.source == "synthetic" else _split_user)(p, out, prep)
+        how = _split_synthetic if p.source == "synthetic" else _split_scenes if p.split == "scene" else _split_user
+        val, train = how(p, out, prep)
     finally:
         prep.close()
-    if not train or not val:
+    if not val or (not train and p.split != "scene"):
         raise ValueError(f"{p.source}: {p.dataset}: {len(train) + len(val)} usable scenarios, need at least 2 "
                          f"(failed: {len(prep.failed)})")
 

@@ -28,8 +28,10 @@ class _Params:
         """JSON-able form (lists for tuples); `rules` only when not the default `paper`, so the cells of a
         paper-rules run keep the parameters (and done.json records) they always had."""
         d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
-        if d.get("rules") == "paper":
-            del d["rules"]
+        for key, default in (("rules", "paper"), ("task", "paper"), ("split", "content"), ("split_hash", ""),
+                             ("trained", True)):
+            if key in d and d[key] == default:  # fields added later: the older cells' params stay as they were
+                del d[key]
         return d
 
     @classmethod
@@ -51,6 +53,10 @@ class DataParams(_Params):
     train_count: int
     val_count: int
     split_seed: int
+    split: str = "content"
+    split_hash: str = ""
+    trained: bool = True
+    """False: an evaluation-only set; with `split="scene"` all its scenes are validation."""
 
     def cell_id(self) -> str:
         return ids.data_id(self.dataset)
@@ -72,6 +78,7 @@ class TrainParams(_Params):
     overrides: Mapping[str, Any] = field(default_factory=dict)
     traffic: str = "reactive"
     rules: str = "paper"
+    task: str = "paper"
 
     @property
     def agent(self) -> str:
@@ -98,6 +105,7 @@ class EvalParams(_Params):
     traffic: str
     train_cell: str | None = None
     rules: str = "paper"
+    task: str = "paper"
 
     def cell_id(self) -> str:
         return ids.eval_id(self.agent, self.dataset, self.count, self.sigma)
@@ -123,6 +131,7 @@ class ObsParams(_Params):
     seed: int
     traffic: str
     rules: str = "paper"
+    task: str = "paper"
 
     def cell_id(self) -> str:
         return ids.obs_id(self.dataset)

@@ -63,9 +63,12 @@ class Throughput:
         key = "srpl" if srpl else "base"
         return self.update_s_per_step.get(f"{algo}+{key}" if srpl else str(algo), self.update_s_per_step[key])
 
-    def train_s(self, total_steps: int, srpl: bool, num_workers: int, algo: str | None = None) -> float:
+    def train_s(self, total_steps: int, srpl: bool, num_workers: int, algo: str | None = None,
+                update_factor: float = 1.0) -> float:
+        """`update_factor`: the run's mean update passes over the calibrated mean (`late_update_factor`)."""
         return (self.cell_start_s + self.train_start_s
-                + total_steps * (self.collect_s_per_step / max(1, num_workers) + self.update_s(algo, srpl)))
+                + total_steps * (self.collect_s_per_step / max(1, num_workers)
+                                 + self.update_s(algo, srpl) * update_factor))
 
 
 def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 1, cpus: int | None = None) -> float:
@@ -77,7 +80,10 @@ def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 
         scenarios = int(p["train_count"]) + int(p["val_count"])
         return tp.cell_start_s + scenarios * tp.convert_s_per_scenario / min(max(1, data_jobs), cap)
     if cell.kind == "train":
-        return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap), p.get("algo"))
+        factor = late_update_factor(str(p["algo"]), p.get("overrides") or {}, int(p["steps_per_epoch"]),
+                                    int(p["total_steps"]))
+        return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap), p.get("algo"),
+                          factor)
     if cell.kind == "eval":
         return tp.cell_start_s + int(p["count"]) * tp.episode_steps * tp.eval_s_per_step
     if cell.kind == "obs":
@@ -151,6 +157,38 @@ def expected_update_passes(algo_config: Any, ppo_family: bool, epoch_samples: in
     return min(iters, PPO_EXPECTED_PASSES * scale)
 
 
+LATE_PASSES_SCALE = 0.06
+LATE_PASSES_EXPONENT = 2.17
+"""Passes late in a PPO-family run, at 20,000-sample epochs: a x f^-k with f the actor's remaining rate fraction
+(linear decay to 0), capped at `update_iters`: as the rate decays the KL early stop fires later, then not at all.
+Fitted to issue 29's two measurements of a 1.2M-step PPOLag run (60 epochs): 19 s of update at 1.06M (f = 0.117,
+about 6 of 40 passes at the end's 3 s a pass) and 114-120 s (all 40) over its last epochs."""
+
+
+def late_update_factor(algo: str, overrides: Mapping[str, Any], steps_per_epoch: int, total_steps: int) -> float:
+    """A training run's mean update passes over `expected_update_passes` (the calibration's): each epoch makes
+    max(expected, a x f^-k) passes (`LATE_PASSES_SCALE`, scaled with the epoch size as the expected passes are),
+    so late epochs cost more. 1 where the rate does not decay or all passes are made anyway (P3O, the trust-region
+    family)."""
+    from srpl_sumo.algos import PPOConfig, TrainConfig
+
+    try:
+        cfg = TrainConfig(algo=algo, **{k: v for k, v in dict(overrides).items() if k not in ("s2c", "env_kwargs")})
+    except (TypeError, ValueError):
+        return 1.0
+    algo_cfg = cfg.algo_config
+    ppo = isinstance(algo_cfg, PPOConfig)
+    base = expected_update_passes(algo_cfg, ppo, steps_per_epoch)
+    iters = float(algo_cfg.update_iters)
+    if not ppo or base >= iters or not getattr(algo_cfg, "linear_lr_decay", False):
+        return 1.0
+    epochs = max(1, math.ceil(total_steps / max(1, steps_per_epoch)))
+    scale = LATE_PASSES_SCALE * (20_000 / max(steps_per_epoch, 2_000)) ** PPO_PASSES_EPOCH_EXPONENT
+    f = 1.0 - np.arange(epochs) / epochs  # the rate fraction each epoch updates with
+    passes = np.minimum(iters, np.maximum(base, scale * f ** -LATE_PASSES_EXPONENT))
+    return float(passes.mean() / base)
+
+
 def _update_s_per_step(algo: str, spec: MatrixSpec, obs_dim: int, act_dim: int, samples: int) -> float:
     """One algorithm's update per env step at the spec's sizes: one update of `samples` random samples timed
     with 1 and with 2 passes (KL early stop off), the difference being one pass, extrapolated to the
@@ -191,7 +229,8 @@ def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
     cfg = TrainConfig(algo=spec.algos[0], srpl=srpl, seed=0, total_steps=3 * steps, steps_per_epoch=steps,
                       num_workers=1, hidden_sizes=spec.hidden_sizes, torch_threads=1,
                       env_kwargs={"scenarios": files, "traffic": spec.traffic, "cache_root": str(cache),
-                                  **({} if spec.rules == "paper" else {"rules": spec.rules})},
+                                  **({} if spec.rules == "paper" else {"rules": spec.rules}),
+                                  **({} if spec.task == "paper" else {"task": spec.task})},
                       **dict(spec.train_overrides))
     t0 = time.perf_counter()
     run = Path(train(cfg, tmp / f"train-{srpl}", progress=False))
@@ -210,14 +249,14 @@ def calibrate(spec: MatrixSpec) -> Throughput:
     training run per SRPL variant (collection rate, S2C cost, start-up) and each algorithm's update."""
     import torch
 
-    from srpl_sumo.env.driving_env import DrivingConfig
+    from srpl_sumo.env.config import task_config
     from srpl_sumo.evaluation.episodes import evaluate_policy
     from srpl_sumo.net import convert
     from srpl_sumo.scenario import generate_set, write_scenarionet
 
     torch.set_num_threads(1)
     flavour = SYNTHETIC_FLAVOURS.get(spec.datasets[0].key, "womd-like")
-    config = DrivingConfig(rules=spec.rules)
+    config = task_config(spec.task, rules=spec.rules)
     with tempfile.TemporaryDirectory(prefix="srpl-plan-") as tmp_name:
         tmp = Path(tmp_name)
         cache = tmp / "nets"
@@ -263,7 +302,8 @@ def _calibration_key(spec: MatrixSpec) -> str:
     overrides = {k: v for k, v in spec.train_overrides.items() if k != "cost_limit"}
     return json.dumps({"algos": list(spec.algos), "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
                        "rules": spec.rules, "overrides": overrides,
-                       "epoch": spec.steps_per_epoch, "model": 2}, sort_keys=True)
+                       "epoch": spec.steps_per_epoch, "model": 2,
+                       **({} if spec.task == "paper" else {"task": spec.task})}, sort_keys=True)
 
 
 def saved_calibration(spec: MatrixSpec, store: Path) -> Throughput | None:
@@ -367,6 +407,10 @@ def format_plan(spec: MatrixSpec, plan: Plan) -> str:
                  f"{1 / tp.eval_s_per_step:,.0f} steps/s; conversion "
                  f"{tp.convert_s_per_scenario:.2f} s per scenario; {tp.cell_start_s:.1f} s per cell start, "
                  f"{tp.train_start_s:.1f} s more per training cell")
+    late = {a: late_update_factor(a, spec.train_overrides, spec.steps_per_epoch, spec.total_steps) for a in spec.algos}
+    if any(v > 1.0 for v in late.values()):
+        lines.append("late epochs (the actor's rate decays, KL early stopping fires later): update cost x "
+                     + ", ".join(f"{a} {v:.2f}" for a, v in late.items() if v > 1.0) + " over the calibrated mean")
     lines.append(f"estimated wall time, local backend ({plan.local_cpus} cores): {_duration(plan.local_wall_s)}")
     if plan.cluster_wall_s is not None:
         lines.append(f"estimated wall time, Ray cluster of {plan.cluster_cpus} CPUs: "

@@ -70,7 +70,7 @@ class _Run:
                sigma: float) -> pd.DataFrame | None:
         """An agent's episodes over all its seeds (seed column added); None when no seed finished."""
         frames = []
-        for seed in self.spec.seeds:
+        for seed in self.spec.seeds_of(algo):
             df = self.episodes(ids.eval_id(ids.agent_id(train_ds, algo, srpl, seed), eval_ds, count, sigma))
             if df is not None:
                 frames.append(df.assign(seed=seed))
@@ -79,7 +79,7 @@ class _Run:
     def finished_seeds(self, cell_of_agent, dataset: str):
         """(algo, srpl, seed, cell id) of every finished cell `cell_of_agent(agent_id)` on `dataset`."""
         for algo, srpl in self.agents():
-            for seed in self.spec.seeds:
+            for seed in self.spec.seeds_of(algo):
                 cid = cell_of_agent(ids.agent_id(dataset, algo, srpl, seed))
                 if is_done(self.run_dir, cid):
                     yield algo, srpl, seed, cid

@@ -17,14 +17,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from srpl_sumo.algos.registry import CONSTRAINED
-from srpl_sumo.env.registration import RULES
+from srpl_sumo.env.registration import RULES, TASK_NAMES
 from srpl_sumo.utils import checks
 
 ALL_ALGOS = CONSTRAINED
 """The study's five safe-RL algorithms, in its column order (from the algorithm registry)."""
 SYNTHETIC_FLAVOURS = {"womd": "womd-like", "nuplan": "nuplan-like"}
 """Synthetic stand-in for each dataset key."""
-DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan"}
+DATASET_TITLES = {"womd": "WOMD", "nuplan": "NuPlan", "nuscenes": "nuScenes"}
 """Display names used in the tables."""
 
 
@@ -44,6 +44,13 @@ class DatasetSpec:
     """False: an evaluation-only set. No agent trains on it; the Expert drives it and the trained sets' agents
     are evaluated on it zero-shot (Table II). Its split is drawn as for a trained set, so its validation
     scenarios are the ones a run that trains on it validates on."""
+    split: str = "content"
+    """How user data is split: `content` (each file's bytes hashed, counts filled from either side when short) or
+    `scene` (`harness.scene_split`: scenes grouped across formats, parked egos excluded first, validation never
+    borrowed from; `val_count / (train_count + val_count)` is the validation fraction, the counts are caps)."""
+    split_hash: str = ""
+    """With `split="scene"`: the split's hash (`SceneSplit.split_hash`), filled in by `run_matrix.py` so spec.json
+    records it; the data cell refuses data whose split no longer has it."""
 
     @property
     def title(self) -> str:
@@ -59,6 +66,9 @@ class DatasetSpec:
         if self.synthetic and self.key not in SYNTHETIC_FLAVOURS:
             checks.fail("DatasetSpec", "key", f"synthetic data needs one of {sorted(SYNTHETIC_FLAVOURS)}", self.key)
         checks.positive_int(self, "train_count", "val_count")
+        checks.one_of(self, "split", ("content", "scene"))
+        if self.split == "scene" and self.synthetic:
+            checks.fail("DatasetSpec", "split", "'scene' splits real data, not a synthetic set", self.split)
 
 
 @dataclass(frozen=True)
@@ -75,6 +85,8 @@ class MatrixSpec:
     """SRPL variants trained per algorithm."""
     seeds: tuple[int, ...] = (0,)
     """Training seeds (study: 4)."""
+    algo_seeds: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
+    """Seeds of named algorithms instead of `seeds` (the 2-core real preset: 3 for PPOLag, 1 for P3O)."""
     total_steps: int = 20_000
     """Environment steps per training run (study: 3.84 M)."""
     steps_per_epoch: int = 2_000
@@ -95,6 +107,9 @@ class MatrixSpec:
     """Task rules of training and evaluation, one of `env.registration.RULES`: `paper` (the study's text, the
     field's default), `metadrive` (MetaDrive 0.4.3's; the quick, workstation and paper presets) or
     `paper_clamped`."""
+    task: str = "paper"
+    """Task profile of training and evaluation (`env.config.task_config`): `paper` or `metadrive`; `rules` still
+    overrides the profile's rules part."""
     cross_dataset: bool = True
     """Also evaluate every agent zero-shot on the other datasets' validation sets (Table II)."""
     robustness_sigmas: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2)
@@ -114,6 +129,7 @@ class MatrixSpec:
         object.__setattr__(self, "algos", tuple(self.algos))
         object.__setattr__(self, "srpl", tuple(bool(s) for s in self.srpl))
         object.__setattr__(self, "seeds", tuple(self.seeds))
+        object.__setattr__(self, "algo_seeds", {str(a): tuple(v) for a, v in dict(self.algo_seeds).items()})
         object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         object.__setattr__(self, "robustness_sigmas", tuple(float(s) for s in self.robustness_sigmas))
         object.__setattr__(self, "stabilisation_sigmas", tuple(float(s) for s in self.stabilisation_sigmas))
@@ -134,6 +150,9 @@ class MatrixSpec:
         if not self.seeds or any(not isinstance(s, int) or s < 0 for s in self.seeds) or len(set(self.seeds)) != len(
                 self.seeds):
             checks.fail(cls, "seeds", "must be distinct ints >= 0", self.seeds)
+        for algo, seeds in self.algo_seeds.items():
+            if algo not in self.algos or not seeds or any(not isinstance(x, int) or x < 0 for x in seeds):
+                checks.fail(cls, "algo_seeds", "maps algorithms of `algos` to distinct ints >= 0", self.algo_seeds)
         checks.positive_int(self, "total_steps", "steps_per_epoch", "num_workers", "robustness_scenarios",
                             "stabilisation_observations", "stabilisation_repeats")
         for name in ("robustness_sigmas", "stabilisation_sigmas"):
@@ -142,6 +161,8 @@ class MatrixSpec:
                 checks.fail(cls, name, "noise levels must be finite and >= 0", v)
         if self.rules not in RULES:
             checks.fail(cls, "rules", f"must be one of {list(RULES)}", self.rules)
+        if self.task not in TASK_NAMES:
+            checks.fail(cls, "task", f"must be one of {list(TASK_NAMES)}", self.task)
         if self.traffic not in ("reactive", "replay", "none"):
             checks.fail(cls, "traffic", "must be 'reactive', 'replay' or 'none'", self.traffic)
 
@@ -161,12 +182,20 @@ class MatrixSpec:
         """Short content hash: two specs with the same hash produce the same cells. The default rules
         (`paper`) are left out, so runs made before the field existed keep their names."""
         d = self.to_dict()
-        if d.get("rules") == "paper":
-            del d["rules"]
-        for ds in d["datasets"]:  # likewise trained sets, the only kind before `trained` existed
+        for key, default in (("rules", "paper"), ("task", "paper"), ("algo_seeds", {})):
+            if d.get(key) == default:
+                del d[key]
+        for ds in d["datasets"]:  # likewise trained sets, the only kind before `trained` existed, and content splits
             if ds.get("trained", True):
                 ds.pop("trained", None)
+            if ds.get("split", "content") == "content" and not ds.get("split_hash"):
+                ds.pop("split", None)
+                ds.pop("split_hash", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
+
+    def seeds_of(self, algo: str) -> tuple[int, ...]:
+        """The training seeds of one algorithm."""
+        return tuple(self.algo_seeds.get(algo, self.seeds))
 
     @property
     def trained_datasets(self) -> tuple[DatasetSpec, ...]:
@@ -197,6 +226,23 @@ QUICK_COST_LIMIT = 5.0
 """The quick preset's cost limit d, above DRIVING_COST_LIMIT (3): at d = 3 the projection methods (CPO,
 OnCRPO) spend most of a 60k-step run in cost recovery and do not learn to drive (DESIGN.md, "The default
 main job, measured"); the longer presets keep d = 3."""
+
+REAL_STEPS = 1_200_000
+"""Training steps per run of the real presets: where issue 29's PPOLag on 72 real WOMD scenes reached training SR
+0.51 (and its curve still rose); `--steps` raises it (docs/real_womd.md)."""
+
+
+def _real(name: str, **changes: Any) -> MatrixSpec:
+    """The study's comparison on real data: real WOMD (`shared:womd`, `harness.scene_split`: 20 % validation,
+    never trained on) and the nuScenes scenes zero-shot (Table II), the study's networks and settings."""
+    base = {"datasets": (DatasetSpec("womd", "shared:womd", 1_000, 250, split="scene"),
+                         DatasetSpec("nuscenes", "shared:nuscenes", 1, 1_000, trained=False, split="scene")),
+            "seeds": (0, 1, 2), "total_steps": REAL_STEPS, "steps_per_epoch": 20_000, "num_workers": 2,
+            "hidden_sizes": (512, 256, 128), "rules": "metadrive", "task": "paper", "traffic": "reactive",
+            "robustness_sigmas": (0.0, 0.01, 0.02, 0.05, 0.1, 0.2), "robustness_scenarios": 250,
+            "stabilisation_observations": 100, "stabilisation_repeats": 10}
+    return MatrixSpec(name=name, **{**base, **changes})
+
 
 PRESETS: dict[str, MatrixSpec] = {
     # tests: one algorithm, baseline and SRPL, both datasets, a two-epoch run on tiny networks
@@ -229,6 +275,11 @@ PRESETS: dict[str, MatrixSpec] = {
         steps_per_epoch=20_000, num_workers=4, hidden_sizes=(512, 256, 128), rules="metadrive",
         robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=500,
         stabilisation_observations=100, stabilisation_repeats=10),
+    # the study's comparison on real WOMD, one machine: all ten agents, 3 seeds, one night on 16 cores
+    "real": _real("real"),
+    # its 2-core form: PPOLag / S-PPOLag with 3 seeds, P3O / S-P3O with one, the same tables
+    "real_2core": _real("real_2core", algos=("ppo_lag", "p3o"), algo_seeds={"p3o": (0,)},
+                        robustness_sigmas=(0.0, 0.05, 0.2)),
 }
 """Named matrices; `benchmarks/run_matrix.py --preset NAME` narrows them with its flags.
 
@@ -244,6 +295,12 @@ PRESETS: dict[str, MatrixSpec] = {
 - paper: the study's protocol, 3.84 M steps, 4 seeds, 5,000 / 1,000 scenarios, [512, 256, 128],
   500 robustness scenarios, 4 environments per training run: 525 cells. Pre-convert large user sets
   with `srpl-sumo convert PATH --jobs N` (the data cell then only hits the cache).
+
+- real: the study's comparison on real data (docs/real_womd.md): all ten agents trained on the real WOMD scenes
+  of ../shared (`shared:womd`, split by `harness.scene_split`, 20 % validation), evaluated there (Table I) and
+  zero-shot on the nuScenes scenes (Table II), seeds 0-2, REAL_STEPS steps of 20,000 per epoch, [512, 256,
+  128], 2 environments per run, the study's cost limit: one night on 16 cores (`--plan --cpus 16`).
+- real_2core: the same on 2 cores: PPOLag and S-PPOLag with 3 seeds, P3O and S-P3O with one, three sigmas.
 
 quick, workstation and paper train and evaluate under MetaDrive 0.4.3's rules (`rules="metadrive"`), the
 simulator the study's agents ran in; `--rules paper` gives the study's text (DESIGN.md says why).

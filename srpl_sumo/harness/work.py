@@ -58,15 +58,36 @@ def train_cell(p: TrainParams, run_dir: Path, out: Path, context: Mapping[str, A
                          steps_per_epoch=int(p.steps_per_epoch), num_workers=int(p.num_workers),
                          hidden_sizes=tuple(p.hidden_sizes),
                          env_kwargs={"scenarios": scenarios, "traffic": p.traffic, "cache_root": cache,
-                                     **({} if p.rules == "paper" else {"rules": p.rules})},
+                                     **({} if p.rules == "paper" else {"rules": p.rules}),
+                                     **({} if p.task == "paper" else {"task": p.task})},
                          **dict(p.overrides or {}))
     with where:
         run = Path(train(config, out / "run", progress=bool(context.get("cell_progress", False))))
     final = run / "final.pt"
     if not final.is_file():
         raise RuntimeError(f"{run}: final.pt: training finished without a final checkpoint")
+    policy = export_step(p, run_dir, final)
     return {"run_dir": run.relative_to(run_dir).as_posix(), "checkpoint": final.relative_to(run_dir).as_posix(),
-            "progress": (run / "progress.csv").relative_to(run_dir).as_posix()}
+            "progress": (run / "progress.csv").relative_to(run_dir).as_posix(),
+            "policy": policy.relative_to(run_dir).as_posix()}
+
+
+POLICIES = "policies"
+"""Folder of a run's published policies (`<run>/policies/<agent>.pt`, `algos.policy`'s format; committable:
+.gitignore excepts reports/*/policies/)."""
+
+
+def export_step(p: TrainParams, run_dir: Path, final: Path) -> Path:
+    """The cell's final deterministic policy as one policy file under `<run>/policies/`."""
+    from srpl_sumo.algos.policy import export_policy
+
+    return export_policy(final, Path(run_dir) / POLICIES / f"{p.agent}.pt")
+
+
+def _config(p: EvalParams | ObsParams, **changes: Any):
+    from srpl_sumo.env.config import task_config
+
+    return task_config(p.task, rules=p.rules, **changes)
 
 
 def _load_agent(run_dir: Path, train_cell_id: str):
@@ -76,7 +97,6 @@ def _load_agent(run_dir: Path, train_cell_id: str):
 
 
 def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
-    from srpl_sumo.env.config import DrivingConfig
     from srpl_sumo.evaluation.episodes import evaluate_policy
     from srpl_sumo.evaluation.summary import check_episodes
 
@@ -85,7 +105,7 @@ def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any
     policy = "expert" if p.train_cell is None else _load_agent(run_dir, p.train_cell)
     n_videos = int(context.get("video_episodes", 2)) if float(p.sigma) == 0.0 else 0  # clips for the report
     df = evaluate_policy(policy, scenarios, traffic=p.traffic, episodes=None, noise_sigma=float(p.sigma),
-                         seed=int(p.seed), cache_root=cache_root(context), config=DrivingConfig(rules=p.rules),
+                         seed=int(p.seed), cache_root=cache_root(context), config=_config(p),
                          progress=bool(context.get("cell_progress", False)),
                          video_dir=out / "videos" if n_videos else None, video_episodes=n_videos)
     if "video" in df:  # paths relative to the run directory, as the report reads them
@@ -102,11 +122,11 @@ def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any
 
 def obs_cell(p: ObsParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
     """Observations along the Expert's (log-replay) drives through the validation scenarios, sampled evenly."""
-    from srpl_sumo.env.driving_env import DrivingConfig, ScenarioDrivingEnv
+    from srpl_sumo.env.driving_env import ScenarioDrivingEnv
 
     split = read_split(run_dir, p.dataset)
     env = ScenarioDrivingEnv(scenarios=split["val"], traffic=p.traffic, sampling="sequential",
-                             config=DrivingConfig(ego_control="log_replay", rules=p.rules),
+                             config=_config(p, ego_control="log_replay"),
                              cache_root=cache_root(context))
     per_scenario: list[np.ndarray] = []
     try:
