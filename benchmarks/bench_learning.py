@@ -1,7 +1,8 @@
 """Do agents learn here, and how fast: train agents for a budget and seeds, then drive train and held-out scenes.
 
     python benchmarks/bench_learning.py [--agents ppo_lag s-ppo_lag] [--ablation] [--steps 1000000]
-        [--seeds 0 1 2] [--rules metadrive|paper|paper_clamped] [--train PATH ...] [--heldout PATH ...]
+        [--seeds 0 1 2] [--task paper|metadrive] [--rules metadrive|paper|paper_clamped]
+        [--train PATH ...] [--heldout PATH ...] [--womd-split [SOURCE] [--val-fraction 0.2]]
         [--heldout-egos K] [--synthetic womd-like --train-count 200
         --heldout-count 50] [--workers 2] [--out reports/bench_learning] [--no-eval]
 
@@ -9,6 +10,10 @@ Agents: an algorithm name (`ppo_lag`), `s-<algo>` for SRPL with srpl_sumo.srpl's
 `s-<algo>:<variant>` with a variant of VARIANTS (the S2C options of issue 17). `--ablation` trains the
 baseline, SRPL, and each variant, all with the same seeds (SRPL runs share the baseline's initial weights for
 the observation part and its action-noise draws: `make_paired_learner`).
+
+`--womd-split` trains on the training side of `srpl_sumo.harness.scene_split` over SOURCE (default `shared:womd`,
+the real WOMD scenes of ../shared) and holds out its validation side, the very split `run_matrix.py --preset real`
+draws (same seed, same fraction: same printed split hash).
 
 Every run is a train dir `OUT/runs/<agent>/seed<k>/` (config, progress.csv, checkpoints): rerunning resumes an
 unfinished run and skips finished ones and finished evaluations (`eval_<split>.csv`). Final policies drive
@@ -35,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from srpl_sumo.algos.config import DRIVING_COST_LIMIT, TrainConfig
 from srpl_sumo.algos.registry import ALGORITHMS
-from srpl_sumo.env.registration import RULES
+from srpl_sumo.env.registration import RULES, TASK_NAMES
 from srpl_sumo.report.tables import render_frame_markdown as markdown
 from srpl_sumo.utils.io import atomic_write_text
 
@@ -95,6 +100,16 @@ def scene_sets(args: argparse.Namespace) -> tuple[dict, list, list, str]:
         return (env, generate_set(args.synthetic, args.train_count, 0),
                 generate_set(args.synthetic, args.heldout_count, 1),
                 f"synthetic {args.synthetic}: {args.train_count} train (seed 0) / {args.heldout_count} held out (seed 1)")
+    if args.womd_split:
+        from srpl_sumo.harness.scene_split import scene_split
+
+        split = scene_split(args.womd_split, args.val_fraction, args.split_seed,
+                            cache=Path("sumo_nets") / "scene_keys.json")
+        print(split.summary())
+        for path, reason in split.excluded.items():
+            print(f"  excluded {path}: {reason}")
+        return ({"scenarios": list(split.train)}, list(split.train), list(split.val),
+                f"{args.womd_split} {split.summary()}")
     train = [str(p) for p in args.train]
     for p in args.train + args.heldout:
         if not Path(p).exists():
@@ -126,11 +141,21 @@ def make_config(agent: Agent, seed: int, env_kwargs: dict, args: argparse.Namesp
         from srpl_sumo.srpl import S2CConfig
 
         s2c = S2CConfig(**VARIANTS.get(agent.variant, {}))
-    return TrainConfig(algo=agent.algo, env_kwargs={**env_kwargs, "traffic": args.traffic, "rules": args.rules},
+    env = {**env_kwargs, "task": args.task, "traffic": traffic_of(args), "rules": args.rules}
+    return TrainConfig(algo=agent.algo, env_kwargs=env,
                        total_steps=args.steps,
                        steps_per_epoch=args.steps_per_epoch, num_workers=args.workers, seed=seed,
                        cost_limit=args.cost_limit, srpl=agent.srpl, s2c=s2c, torch_threads=args.torch_threads,
                        hidden_sizes=tuple(args.hidden))
+
+
+def traffic_of(args: argparse.Namespace) -> str:
+    """--traffic, else the task's (`env.config.TASK_TRAFFIC`)."""
+    if args.traffic:
+        return args.traffic
+    from srpl_sumo.env.config import TASK_TRAFFIC
+
+    return TASK_TRAFFIC[args.task]
 
 
 def _eta(done: int, total: int, started: float, done_at_start: int) -> str:
@@ -165,9 +190,10 @@ def train_all(runs: list[tuple[Agent, int, TrainConfig, Path]]) -> None:
     print(f"training: {done}/{total} steps; {_eta(done, total, start, done0)}", flush=True)
 
 
-def evaluate_all(runs: list, splits: dict[str, list], traffic: str, rules: str) -> dict[tuple[str, int, str], pd.DataFrame]:
+def evaluate_all(runs: list, splits: dict[str, list], traffic: str, rules: str,
+                 task: str = "paper") -> dict[tuple[str, int, str], pd.DataFrame]:
     from srpl_sumo.algos import load_policy
-    from srpl_sumo.env.driving_env import DrivingConfig
+    from srpl_sumo.env.config import task_config
     from srpl_sumo.evaluation import evaluate_policy
 
     out = {}
@@ -181,7 +207,7 @@ def evaluate_all(runs: list, splits: dict[str, list], traffic: str, rules: str) 
                 policy = policy or load_policy(run_dir)
                 print(f"evaluate {agent.label} seed {seed} on {split} ({len(scenes)} scene sources)", flush=True)
                 df = evaluate_policy(policy, scenes, traffic=traffic, episodes=None, seed=seed, progress=True,
-                                     config=DrivingConfig(rules=rules))
+                                     config=task_config(task, rules=rules))
                 atomic_write_text(path, df.to_csv(index=False))
             out[(agent.slug, seed, split)] = pd.read_csv(path, keep_default_na=False, na_values=[""])
     return out
@@ -378,7 +404,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--synthetic", metavar="FLAVOUR", help="synthetic scenes instead of --train/--heldout")
     p.add_argument("--train-count", type=int, default=200)
     p.add_argument("--heldout-count", type=int, default=50)
-    p.add_argument("--traffic", choices=("reactive", "replay"), default="reactive")
+    p.add_argument("--womd-split", nargs="?", const="shared:womd", default=None, metavar="SOURCE",
+                   help="train and hold out by harness.scene_split over SOURCE (default shared:womd), as run_matrix's "
+                        "real presets do; replaces --train/--heldout")
+    p.add_argument("--val-fraction", type=float, default=0.2, help="with --womd-split: the validation share")
+    p.add_argument("--split-seed", type=int, default=0, help="with --womd-split: the split's seed")
+    p.add_argument("--task", choices=TASK_NAMES, default="paper", help="task profile (env.config.task_config)")
+    p.add_argument("--traffic", choices=("reactive", "replay"), default=None,
+                   help="default: the task's (reactive for paper, replay for metadrive)")
     p.add_argument("--rules", choices=RULES, default="metadrive",
                    help="task rules of training and evaluation (default metadrive, as the matrix presets; "
                         "DESIGN.md, 'Why agents learned late')")
@@ -403,12 +436,13 @@ def main(argv: list[str] | None = None) -> int:
             run_dirs[(agent.slug, seed)] = run_dir
     print(f"bench_learning: {len(agents)} agents x {len(args.seeds)} seeds x {args.steps} steps; {described}")
     train_all(runs)
-    report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers, rules {args.rules}\n"]
+    report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers, "
+              f"task {args.task}, rules {args.rules}\n"]
     if not args.no_eval:
         splits = {"train": train_scenes, "heldout": heldout_scenes}
         if args.heldout_egos > 0 and not args.synthetic:
             splits["egos"] = other_ego_scenes(train_scenes, args.heldout_egos)
-        evals = evaluate_all(runs, splits, args.traffic, args.rules)
+        evals = evaluate_all(runs, splits, traffic_of(args), args.rules, args.task)
         table = results_table(agents, args.seeds, evals, [s for s, v in splits.items() if v])
         report.append("## Final deterministic policies (mean over seeds, std over seeds)\n\n" + markdown(table))
         for split in (s for s in ("heldout", "egos") if splits.get(s)):

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from srpl_sumo.env.registration import RULES
+from srpl_sumo.env.registration import RULES, TASK_NAMES
 from srpl_sumo.harness import ALL_ALGOS, PRESETS, RunLockedError, make_backend, run_matrix
 from srpl_sumo.harness.spec import MatrixSpec
 
@@ -45,6 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="task rules (default: the preset's; quick, workstation and paper use metadrive): "
                         "MetaDrive 0.4.3's, the study's text (paper) or the study's with the dense reward "
                         "clamped at 0 (paper_clamped)")
+    p.add_argument("--task", choices=TASK_NAMES,
+                   help="task profile of training and evaluation (default: the preset's, paper): metadrive is "
+                        "MetaDrive 0.4.3 ScenarioEnv's whole task; with it the rules and traffic default to the "
+                        "profile's (metadrive, replay) unless --rules says otherwise")
     p.add_argument("--cost-limit", type=float, metavar="D",
                    help="constraint d per episode of every learner (default: the driving limit, DESIGN.md)")
     p.add_argument("--out", type=Path, help="run directory (default: reports/<run name>/)")
@@ -99,20 +103,50 @@ def resolve_spec(args: argparse.Namespace) -> MatrixSpec:
         if not cost_limit >= 0:
             raise ValueError(f"--cost-limit: must be >= 0, got {cost_limit}")
         overrides = {**spec.train_overrides, "cost_limit": cost_limit}
+    task = getattr(args, "task", None)
+    rules, traffic = getattr(args, "rules", None), None
+    if task and task != spec.task:
+        from srpl_sumo.env.config import TASK_DEFAULTS, TASK_TRAFFIC
+
+        rules = rules or TASK_DEFAULTS[task].get("rules", "paper")
+        traffic = TASK_TRAFFIC[task]
+    algo_seeds = None
+    if args.algos is not None:  # per-algorithm seeds of algorithms left out go with them
+        algo_seeds = {a: v for a, v in spec.algo_seeds.items() if a in args.algos}
+    if args.seeds is not None:
+        algo_seeds = {}
     return spec.narrowed(datasets=datasets, algos=args.algos, seeds=args.seeds, total_steps=args.steps,
-                         steps_per_epoch=steps_per_epoch, rules=getattr(args, "rules", None),
-                         train_overrides=overrides)
+                         steps_per_epoch=steps_per_epoch, rules=rules, task=task, traffic=traffic,
+                         train_overrides=overrides, algo_seeds=algo_seeds)
+
+
+def fill_splits(spec: MatrixSpec, args: argparse.Namespace) -> MatrixSpec:
+    """Real data split by scene (`harness.scene_split`): the split drawn now, its sizes and hash put in the spec
+    (spec.json records them), printed so `bench_learning.py --womd-split` can be checked against it."""
+    if not any(d.split == "scene" for d in spec.datasets):
+        return spec
+    from srpl_sumo.harness.scene_split import fill_scene_splits
+
+    spec, lines = fill_scene_splits(spec, cache=Path(args.cache) / "scene_keys.json")
+    for line in lines:
+        print(line)
+    return spec
 
 
 def run_name(spec: MatrixSpec) -> str:
     """The preset's name when unchanged, else name-<spec hash> (so different narrowings never mix)."""
-    return spec.name if spec == PRESETS[spec.name] else f"{spec.name}-{spec.spec_hash()}"
+    preset = PRESETS[spec.name]
+    if len(spec.datasets) == len(preset.datasets):  # a real preset's split fills counts and hash: not a change
+        spec = spec.narrowed(datasets=tuple(
+            dataclasses.replace(d, train_count=p.train_count, val_count=p.val_count, split_hash=p.split_hash)
+            if d.split == "scene" and p.split == "scene" else d for d, p in zip(spec.datasets, preset.datasets)))
+    return spec.name if spec == preset else f"{spec.name}-{spec.spec_hash()}"
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        spec = resolve_spec(args)
+        spec = fill_splits(resolve_spec(args), args)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

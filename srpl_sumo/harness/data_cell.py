@@ -285,7 +285,7 @@ def _split_scenes(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str],
     filled from the other (validation is never trained on). An evaluation-only set's scenes are all validation."""
     from srpl_sumo.harness.scene_split import scene_split
 
-    fraction = p.val_count / (p.val_count + p.train_count) if p.trained else 1.0
+    fraction = p.val_fraction if p.trained else 1.0
     split = scene_split(p.source, fraction, p.split_seed,
                         cache=Path(prep.cache) / "scene_keys.json")
     if p.split_hash and split.split_hash != p.split_hash:

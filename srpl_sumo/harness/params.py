@@ -32,6 +32,8 @@ class _Params:
                              ("trained", True)):
             if key in d and d[key] == default:  # fields added later: the older cells' params stay as they were
                 del d[key]
+        if "split" not in d:  # a content split has no fraction
+            d.pop("val_fraction", None)
         return d
 
     @classmethod
@@ -55,6 +57,7 @@ class DataParams(_Params):
     split_seed: int
     split: str = "content"
     split_hash: str = ""
+    val_fraction: float = 0.2
     trained: bool = True
     """False: an evaluation-only set; with `split="scene"` all its scenes are validation."""
 

@@ -175,3 +175,22 @@ def scene_split(sources: str | Sequence[str | os.PathLike], val_fraction: float 
         "val": sorted(str(sorted(prints[f])) for f in val)}).encode()).hexdigest()[:12]
     return SceneSplit(train, val, excluded, tuple(tuple(g) for _, g in placed if len(g) > 1), digest,
                       float(val_fraction), int(seed))
+
+
+def fill_scene_splits(spec, cache: str | os.PathLike | None = None):
+    """`spec` with each `split="scene"` dataset's counts set to its split's sizes and its `split_hash` recorded
+    (what spec.json then holds); returns (spec, one summary line per such dataset)."""
+    import dataclasses
+
+    datasets, lines = [], []
+    for d in spec.datasets:
+        if d.split != "scene":
+            datasets.append(d)
+            continue
+        split = scene_split(d.source, d.val_fraction if d.trained else 1.0, spec.split_seed, cache=cache)
+        if not split.val or (d.trained and not split.train):
+            raise ValueError(f"{d.source}: {d.key}: {split.summary()}: a trained set needs scenes on both sides")
+        datasets.append(dataclasses.replace(d, train_count=max(1, len(split.train)), val_count=len(split.val),
+                                            split_hash=split.split_hash))
+        lines.append(f"{d.key}: {split.summary()}")
+    return dataclasses.replace(spec, datasets=tuple(datasets)), lines

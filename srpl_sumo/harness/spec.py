@@ -47,7 +47,9 @@ class DatasetSpec:
     split: str = "content"
     """How user data is split: `content` (each file's bytes hashed, counts filled from either side when short) or
     `scene` (`harness.scene_split`: scenes grouped across formats, parked egos excluded first, validation never
-    borrowed from; `val_count / (train_count + val_count)` is the validation fraction, the counts are caps)."""
+    borrowed from; the counts are caps, which `run_matrix.py` sets to the split's sizes)."""
+    val_fraction: float = 0.2
+    """With `split="scene"`: the share of scene groups drawn for validation (an evaluation-only set: all)."""
     split_hash: str = ""
     """With `split="scene"`: the split's hash (`SceneSplit.split_hash`), filled in by `run_matrix.py` so spec.json
     records it; the data cell refuses data whose split no longer has it."""
@@ -67,6 +69,8 @@ class DatasetSpec:
             checks.fail("DatasetSpec", "key", f"synthetic data needs one of {sorted(SYNTHETIC_FLAVOURS)}", self.key)
         checks.positive_int(self, "train_count", "val_count")
         checks.one_of(self, "split", ("content", "scene"))
+        checks.require(0.0 < self.val_fraction < 1.0, "DatasetSpec", "val_fraction", "must be in (0, 1)",
+                       self.val_fraction)
         if self.split == "scene" and self.synthetic:
             checks.fail("DatasetSpec", "split", "'scene' splits real data, not a synthetic set", self.split)
 
@@ -189,8 +193,8 @@ class MatrixSpec:
             if ds.get("trained", True):
                 ds.pop("trained", None)
             if ds.get("split", "content") == "content" and not ds.get("split_hash"):
-                ds.pop("split", None)
-                ds.pop("split_hash", None)
+                for key in ("split", "split_hash", "val_fraction"):
+                    ds.pop(key, None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:10]
 
     def seeds_of(self, algo: str) -> tuple[int, ...]:
@@ -235,7 +239,7 @@ REAL_STEPS = 1_200_000
 def _real(name: str, **changes: Any) -> MatrixSpec:
     """The study's comparison on real data: real WOMD (`shared:womd`, `harness.scene_split`: 20 % validation,
     never trained on) and the nuScenes scenes zero-shot (Table II), the study's networks and settings."""
-    base = {"datasets": (DatasetSpec("womd", "shared:womd", 1_000, 250, split="scene"),
+    base = {"datasets": (DatasetSpec("womd", "shared:womd", 1_000, 250, split="scene", val_fraction=0.2),
                          DatasetSpec("nuscenes", "shared:nuscenes", 1, 1_000, trained=False, split="scene")),
             "seeds": (0, 1, 2), "total_steps": REAL_STEPS, "steps_per_epoch": 20_000, "num_workers": 2,
             "hidden_sizes": (512, 256, 128), "rules": "metadrive", "task": "paper", "traffic": "reactive",
