@@ -139,6 +139,10 @@ def _main_tables(run: _Run, written: dict[str, Any]) -> list[pd.DataFrame]:
         written["table_ii"] = write_table_ii(table_ii, spec.algos, run.tables_dir, n_val)
         wilcoxon_tables["Table II"] = table_ii
     written["wilcoxon"] = write_wilcoxon_report(wilcoxon_tables, spec.algos, run.tables_dir)
+    if any(d.split == "scene" for d in spec.trained_datasets):  # real data: each agent beside the study's row
+        from srpl_sumo.report.study import write_study_comparison
+
+        written["table_i_vs_study"] = write_study_comparison(table_i, spec.algos, run.tables_dir)
     return all_episodes
 
 
@@ -285,7 +289,7 @@ def _files(written: Mapping[str, Any], *names: str) -> list[Path]:
 def _index_section(run: _Run, written: dict[str, Any], hashes: Mapping[str, str], notes: list[str]) -> Path:
     """index.md: notes, the main tables inline, links per section, provenance."""
     spec = run.spec
-    sections = {"Tables": _files(written, "table_i", "table_ii", "wilcoxon", "dataset_statistics",
+    sections = {"Tables": _files(written, "table_i", "table_ii", "wilcoxon", "table_i_vs_study", "dataset_statistics",
                                  "robustness_table", "stabilisation_table"),
                 "Per-episode results": _files(written, "episodes"),
                 "Training curves": _files(written, "training_plots"),
@@ -296,6 +300,8 @@ def _index_section(run: _Run, written: dict[str, Any], hashes: Mapping[str, str]
     if "table_ii" in written:
         inline["Table II (zero-shot cross-dataset)"] = written["table_ii"]["md"]
     inline["Wilcoxon report"] = written["wilcoxon"]["md"]
+    if "table_i_vs_study" in written:
+        inline["Each agent beside the study's Table I and the Expert"] = written["table_i_vs_study"]["md"]
     if "dataset_statistics" in written:
         inline["Dataset statistics"] = written["dataset_statistics"]["md"]
     return write_index(run.run_dir, title=f"srpl-sumo matrix run: {spec.name}", config=spec.to_dict(),
@@ -317,7 +323,12 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
     trained = spec.trained_datasets
     notes = [(f"matrix `{spec.name}` (spec hash `{spec.spec_hash()}`): {len(spec.algos)} algorithms x "
               f"{len(spec.srpl)} variants x {len(trained)} datasets x {len(spec.seeds)} seeds, "
-              f"{spec.total_steps:,} steps per run")]
+              f"{spec.total_steps:,} steps per run; task `{spec.task}`, rules `{spec.rules}`")]
+    notes += [f"{d.title}: scene split `{d.split_hash}` ({d.train_count} train / {d.val_count} validation scenes)"
+              for d in spec.datasets if d.split == "scene" and d.split_hash]
+    if (Path(run_dir) / "policies").is_dir():
+        notes.append(f"published policies (srpl_sumo.algos.policy format): `policies/` "
+                     f"({len(list((Path(run_dir) / 'policies').glob('*.pt')))} files)")
     if len(trained) < len(spec.datasets):
         notes.append("evaluated only (no agent trains on it; Expert and zero-shot transfer in Table II): "
                      + ", ".join(d.title for d in spec.datasets if not d.trained))
