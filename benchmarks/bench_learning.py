@@ -436,8 +436,9 @@ def main(argv: list[str] | None = None) -> int:
             run_dirs[(agent.slug, seed)] = run_dir
     print(f"bench_learning: {len(agents)} agents x {len(args.seeds)} seeds x {args.steps} steps; {described}")
     train_all(runs)
-    report = [f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers, "
-              f"task {args.task}, rules {args.rules}\n"]
+    head = (f"# bench_learning\n\n{described}; {args.steps} steps, seeds {args.seeds}, {args.workers} workers, "
+            f"task {args.task}, rules {args.rules}\n")
+    report = [head]
     if not args.no_eval:
         splits = {"train": train_scenes, "heldout": heldout_scenes}
         if args.heldout_egos > 0 and not args.synthetic:

@@ -171,7 +171,7 @@ def load_policy(checkpoint: str | os.PathLike, augmenter: Augmenter | None = Non
     except Exception as e:  # noqa: BLE001  (torch raises several kinds on a file that is no checkpoint)
         raise ValueError(f"{path}: format: not a torch file of plain tensors ({type(e).__name__})") from None
     if not isinstance(state, dict):
-        raise ValueError(f"{path}: format: not a srpl-sumo checkpoint or policy file")
+        raise ValueError(f"{path}: format: not a srpl-sumo checkpoint or policy file")  # noqa: TRY004 (bad input)
     fmt = state.get("format")
     if isinstance(fmt, str) and fmt.startswith("srpl-sumo-policy/") and fmt != POLICY_FORMAT:
         raise ValueError(f"{path}: format: {fmt!r} is not {POLICY_FORMAT!r} (written by another version)")

@@ -51,13 +51,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     if video_dir is not None:
         kwargs["render_mode"] = "rgb_array"
     base = ScenarioDrivingEnv(**kwargs)
-    check = getattr(policy, "check_layout", None)
-    if callable(check):  # a policy trained on another observation layout is refused before any episode
-        try:
-            check(base.config.observation_layout, where="evaluate_policy")
-        except ValueError:
-            base.close()
-            raise
+    _refuse_other_layout(policy, base)
     env = LidarNoise(base, noise_sigma, base.config.lidar.num_beams) if noise_sigma > 0 else base
     n = base.num_scenarios if episodes is None else int(episodes)
     rng = np.random.default_rng(seed)
@@ -96,6 +90,17 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     df["seed"] = int(seed)
     lead = list(EPISODE_COLUMNS)
     return df[lead + [c for c in df.columns if c not in lead]]
+
+
+def _refuse_other_layout(policy: Any, base: Any) -> None:
+    """A policy trained on another observation layout (`Policy.check_layout`) is refused before any episode."""
+    check = getattr(policy, "check_layout", None)
+    if callable(check):
+        try:
+            check(base.config.observation_layout, where="evaluate_policy")
+        except ValueError:
+            base.close()
+            raise
 
 
 def _run_episode(env: Any, base: Any, policy: Any, rng: np.random.Generator, obs: np.ndarray,

@@ -309,6 +309,24 @@ def _index_section(run: _Run, written: dict[str, Any], hashes: Mapping[str, str]
                        sections=sections, inline=inline, notes=notes)
 
 
+def publish_policies(run: _Run) -> list[Path]:
+    """Copy each finished training cell's policy file to `<run>/policies/<agent>.pt` (the published set)."""
+    from srpl_sumo.utils.io import atomic_write_bytes
+
+    out = []
+    for ds in run.spec.trained_datasets:
+        for _algo, _srpl, _seed, cid in run.finished_seeds(ids.train_id, ds.key):
+            policy = read_done(run.run_dir, cid)["result"].get("policy")
+            src = run.run_dir / policy if policy else None
+            if src is None or not src.is_file():
+                continue
+            dst = run.run_dir / "policies" / f"{cid.removeprefix('train-')}.pt"
+            if not dst.is_file() or dst.read_bytes() != src.read_bytes():
+                atomic_write_bytes(dst, src.read_bytes())
+            out.append(dst)
+    return out
+
+
 def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
                  failed: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Write tables/, plots/ and index.md under `run_dir`; returns the written paths by name."""
@@ -326,9 +344,11 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
               f"{spec.total_steps:,} steps per run; task `{spec.task}`, rules `{spec.rules}`")]
     notes += [f"{d.title}: scene split `{d.split_hash}` ({d.train_count} train / {d.val_count} validation scenes)"
               for d in spec.datasets if d.split == "scene" and d.split_hash]
-    if (Path(run_dir) / "policies").is_dir():
-        notes.append(f"published policies (srpl_sumo.algos.policy format): `policies/` "
-                     f"({len(list((Path(run_dir) / 'policies').glob('*.pt')))} files)")
+    published = publish_policies(run)
+    if published:
+        size = sum(p.stat().st_size for p in published)
+        notes.append(f"published policies (srpl_sumo.algos.policy's format; `srpl-sumo evaluate --policy FILE`): "
+                     f"`policies/`, {len(published)} files, {size / 2**20:.1f} MB")
     if len(trained) < len(spec.datasets):
         notes.append("evaluated only (no agent trains on it; Expert and zero-shot transfer in Table II): "
                      + ", ".join(d.title for d in spec.datasets if not d.trained))

@@ -86,7 +86,7 @@ def _fingerprint(path: str) -> tuple[list[tuple[int, int]], str | None]:
     for t in s.tracks:
         v = np.flatnonzero(t.valid)
         if len(v):
-            points.add((int(round(float(t.x[v[0]]))), int(round(float(t.y[v[0]])))))
+            points.add((round(float(t.x[v[0]])), round(float(t.y[v[0]]))))
     return sorted(points), screen_reason(s)
 
 

@@ -66,22 +66,23 @@ def train_cell(p: TrainParams, run_dir: Path, out: Path, context: Mapping[str, A
     final = run / "final.pt"
     if not final.is_file():
         raise RuntimeError(f"{run}: final.pt: training finished without a final checkpoint")
-    policy = export_step(p, run_dir, final)
+    policy = export_step(final, out)
     return {"run_dir": run.relative_to(run_dir).as_posix(), "checkpoint": final.relative_to(run_dir).as_posix(),
             "progress": (run / "progress.csv").relative_to(run_dir).as_posix(),
             "policy": policy.relative_to(run_dir).as_posix()}
 
 
-POLICIES = "policies"
-"""Folder of a run's published policies (`<run>/policies/<agent>.pt`, `algos.policy`'s format; committable:
-.gitignore excepts reports/*/policies/)."""
+POLICY_FILE = "policy.pt"
+"""A training cell's final deterministic policy (`algos.policy`'s format), beside its run; the report publishes
+it as `<run>/policies/<agent>.pt` (committable: .gitignore excepts reports/*/policies/). Written inside the cell
+so that it travels with the cell's files on a cluster without shared storage."""
 
 
-def export_step(p: TrainParams, run_dir: Path, final: Path) -> Path:
-    """The cell's final deterministic policy as one policy file under `<run>/policies/`."""
+def export_step(final: Path, out: Path) -> Path:
+    """The cell's final deterministic policy as one policy file in the cell's directory."""
     from srpl_sumo.algos.policy import export_policy
 
-    return export_policy(final, Path(run_dir) / POLICIES / f"{p.agent}.pt")
+    return export_policy(final, Path(out) / POLICY_FILE)
 
 
 def _config(p: EvalParams | ObsParams, **changes: Any):
