@@ -342,8 +342,9 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
     notes = [(f"matrix `{spec.name}` (spec hash `{spec.spec_hash()}`): {len(spec.algos)} algorithms x "
               f"{len(spec.srpl)} variants x {len(trained)} datasets x {len(spec.seeds)} seeds, "
               f"{spec.total_steps:,} steps per run; task `{spec.task}`, rules `{spec.rules}`")]
-    notes += [f"{d.title}: scene split `{d.split_hash}` ({d.train_count} train / {d.val_count} validation scenes)"
-              for d in spec.datasets if d.split == "scene" and d.split_hash]
+    notes += [f"{d.title}: scene split `{d.split_hash}` ("
+              + (f"{d.train_count} train / {d.val_count} validation scenes)" if d.trained else
+                 f"{d.val_count} scenes, evaluated only)") for d in spec.datasets if d.split == "scene" and d.split_hash]
     published = publish_policies(run)
     if published:
         size = sum(p.stat().st_size for p in published)
