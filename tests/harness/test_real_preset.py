@@ -90,3 +90,49 @@ def test_real_presets_plan_and_price_late_epochs():
     assert "late epochs" in format_plan(small, plan)
     big = make_plan(real, TP, local_cpus=2, cluster_cpus=16)
     assert big.cluster_wall_s < big.local_wall_s
+
+
+def _run_matrix_cli():
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("run_matrix_cli_real", root / "benchmarks" / "run_matrix.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_run_matrix_task_switch_and_per_algorithm_seeds():
+    cli = _run_matrix_cli()
+    quick = cli.resolve_spec(cli.build_parser().parse_args([]))
+    assert quick.task == "paper" and quick.spec_hash() == PRESETS["quick"].spec_hash()
+    md = cli.resolve_spec(cli.build_parser().parse_args(["--task", "metadrive"]))
+    assert (md.task, md.rules, md.traffic) == ("metadrive", "metadrive", "replay")
+    assert md.spec_hash() != quick.spec_hash() and md.to_dict()["task"] == "metadrive"
+    trains = [c for c in matrix_cells(md) if c.kind == "train"]
+    assert all(c.params["task"] == "metadrive" for c in trains)
+    assert all("task" not in c.params for c in matrix_cells(quick))  # paper cells keep their old params
+    ablation = cli.resolve_spec(cli.build_parser().parse_args(["--task", "metadrive", "--rules", "paper"]))
+    assert ablation.rules == "paper"
+    small = cli.resolve_spec(cli.build_parser().parse_args(["--preset", "real_2core", "--algos", "p3o"]))
+    assert small.algo_seeds == {"p3o": (0,)} and small.seeds_of("p3o") == (0,)
+    seeds = cli.resolve_spec(cli.build_parser().parse_args(["--preset", "real_2core", "--seeds", "4"]))
+    assert seeds.algo_seeds == {} and seeds.seeds_of("p3o") == (4,)
+
+
+def test_train_cli_records_the_task(shared_scenarios, tmp_path):
+    import json
+
+    from srpl_sumo.cli import main
+
+    out = tmp_path / "run"
+    scene = str(sorted((shared_scenarios / "womd_gpudrive").glob("*.json"))[0])
+    assert main(["train", "--algo", "ppo_lag", "--scenarios", scene, "--task", "paper", "--steps", "100",
+                 "--steps-per-epoch", "100", "--hidden", "16", "--torch-threads", "1", "--no-progress",
+                 "--out", str(out)]) == 0
+    env = json.loads((out / "config.json").read_text())["env_kwargs"]
+    assert (env["task"], env["traffic"], env["rules"]) == ("paper", "reactive", "metadrive")
+    from srpl_sumo.algos import load_policy
+
+    assert load_policy(out).observation_layout == "paper:" + str(load_policy(out).obs_dim)
