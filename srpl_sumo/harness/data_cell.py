@@ -291,8 +291,8 @@ def _split_scenes(p: DataParams, out: Path, prep: _Preparer) -> tuple[list[str],
     if p.split_hash and split.split_hash != p.split_hash:
         raise ValueError(f"{p.source}: split_hash: the data now splits as {split.split_hash}, the spec recorded "
                          f"{p.split_hash} (files changed; start another --out)")
-    prep.failed += [{"path": f, "error": r, **({"screened_out": "parked ego"} if "parked ego" in r else {})}
-                    for f, r in split.excluded.items()]
+    prep.failed += [{"path": f, "error": r.removeprefix(f"{f}: "),
+                     **({"screened_out": "parked ego"} if "parked ego" in r else {})} for f, r in split.excluded.items()]
     val = prep.usable([Item(f) for f in split.val], p.val_count)
     train = prep.usable([Item(f) for f in split.train], p.train_count)
     return val, train

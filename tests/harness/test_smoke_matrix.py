@@ -55,6 +55,14 @@ def test_smoke_report_is_complete(reference):
     assert (expert_sr > 0.5).all()
     wil = pd.read_csv(reference / "tables" / "wilcoxon.csv")
     assert len(wil) == 2 * 2 * 2 and set(wil["n"]) == {SPEC.datasets[0].val_count}
+    # every training cell's final policy is published, loadable on its own, with its task and layout
+    from srpl_sumo.algos import load_policy
+
+    published = sorted((reference / "policies").glob("*.pt"))
+    assert [p.stem for p in published] == sorted(f"{d.key}-ppo_lag-{v}-s0" for d in SPEC.datasets
+                                                 for v in ("base", "srpl"))
+    assert all(load_policy(p).observation_layout.startswith("paper:") for p in published)
+    assert "published policies" in index
     episodes = pd.read_csv(reference / "tables" / "episodes.csv")
     # per eval set: the Expert + 4 agents (2 trained in-distribution, 2 cross-dataset), 2 scenarios each
     assert len(episodes) == 2 * 5 * 2
