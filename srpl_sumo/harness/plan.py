@@ -244,6 +244,18 @@ def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
             0.0 if math.isnan(length) else length, max(0.0, wall - 3 * epoch_s), obs_dim)
 
 
+def _real_sample(spec: MatrixSpec) -> list[str]:
+    """Three training scenes of a scene-split first dataset (real data: its conversion, traffic and episode length
+    are what the run will pay, not a synthetic set's); empty otherwise."""
+    d = spec.datasets[0]
+    if d.split != "scene":
+        return []
+    from srpl_sumo.harness.scene_split import scene_split
+
+    split = scene_split(d.source, d.val_fraction, spec.split_seed)
+    return list(split.train[:3])
+
+
 def calibrate(spec: MatrixSpec) -> Throughput:
     """Measure this machine on the spec's settings (about a minute): conversion, Expert episodes, a short
     training run per SRPL variant (collection rate, S2C cost, start-up) and each algorithm's update."""
@@ -252,7 +264,7 @@ def calibrate(spec: MatrixSpec) -> Throughput:
     from srpl_sumo.env.config import task_config
     from srpl_sumo.evaluation.episodes import evaluate_policy
     from srpl_sumo.net import convert
-    from srpl_sumo.scenario import generate_set, write_scenarionet
+    from srpl_sumo.scenario import generate_set, load, write_scenarionet
 
     torch.set_num_threads(1)
     flavour = SYNTHETIC_FLAVOURS.get(spec.datasets[0].key, "womd-like")
@@ -261,12 +273,14 @@ def calibrate(spec: MatrixSpec) -> Throughput:
         tmp = Path(tmp_name)
         cache = tmp / "nets"
         t0 = time.perf_counter()
-        scenarios = generate_set(flavour, 3, 12345)
-        files = []
+        real = _real_sample(spec)
+        scenarios = [load(f) for f in real] if real else generate_set(flavour, 3, 12345)
+        files = list(real)
         for i, sc in enumerate(scenarios):
-            write_scenarionet(sc, tmp / f"{i}.pkl")
+            if not real:
+                write_scenarionet(sc, tmp / f"{i}.pkl")
+                files.append(str(tmp / f"{i}.pkl"))
             convert(sc, cache)
-            files.append(str(tmp / f"{i}.pkl"))
         convert_s = (time.perf_counter() - t0) / len(scenarios)
         t0 = time.perf_counter()
         df = evaluate_policy("expert", files[:1], traffic=spec.traffic, cache_root=cache, progress=False,
@@ -303,7 +317,9 @@ def _calibration_key(spec: MatrixSpec) -> str:
     return json.dumps({"algos": list(spec.algos), "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
                        "rules": spec.rules, "overrides": overrides,
                        "epoch": spec.steps_per_epoch, "model": 2,
-                       **({} if spec.task == "paper" else {"task": spec.task})}, sort_keys=True)
+                       **({} if spec.task == "paper" else {"task": spec.task}),
+                       **({"scenes": spec.datasets[0].source} if spec.datasets[0].split == "scene" else {})},
+                      sort_keys=True)
 
 
 def saved_calibration(spec: MatrixSpec, store: Path) -> Throughput | None:
