@@ -279,8 +279,9 @@ PRESETS: dict[str, MatrixSpec] = {
         steps_per_epoch=20_000, num_workers=4, hidden_sizes=(512, 256, 128), rules="metadrive",
         robustness_sigmas=(0.0, 0.01, 0.02, 0.05, 0.1, 0.2), robustness_scenarios=500,
         stabilisation_observations=100, stabilisation_repeats=10),
-    # the study's comparison on real WOMD, one machine: all ten agents, 3 seeds, one night on 16 cores
-    "real": _real("real"),
+    # the study's comparison on real WOMD, one machine: all ten agents (PPOLag 3 seeds, the others 2), one night on
+    # 16 cores
+    "real": _real("real", algo_seeds={a: (0, 1) for a in ALL_ALGOS if a != "ppo_lag"}),
     # its 2-core form: PPOLag / S-PPOLag with 3 seeds, P3O / S-P3O with one, the same tables
     "real_2core": _real("real_2core", algos=("ppo_lag", "p3o"), algo_seeds={"p3o": (0,)},
                         robustness_sigmas=(0.0, 0.05, 0.2)),
@@ -302,7 +303,8 @@ PRESETS: dict[str, MatrixSpec] = {
 
 - real: the study's comparison on real data (docs/real_womd.md): all ten agents trained on the real WOMD scenes
   of ../shared (`shared:womd`, split by `harness.scene_split`, 20 % validation), evaluated there (Table I) and
-  zero-shot on the nuScenes scenes (Table II), seeds 0-2, REAL_STEPS steps of 20,000 per epoch, [512, 256,
+  zero-shot on the nuScenes scenes (Table II), PPOLag seeds 0-2 and the others 0-1 (22 runs: the paired test
+  needs PPOLag's three; one night), REAL_STEPS steps of 20,000 per epoch, [512, 256,
   128], 2 environments per run, the study's cost limit: one night on 16 cores (`--plan --cpus 16`).
 - real_2core: the same on 2 cores: PPOLag and S-PPOLag with 3 seeds, P3O and S-P3O with one, three sigmas.
 

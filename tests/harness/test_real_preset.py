@@ -77,7 +77,7 @@ def test_real_presets_plan_and_price_late_epochs():
     seeds = sorted((c.params["algo"], c.params["srpl"], c.params["seed"]) for c in trains)
     assert seeds == [("p3o", False, 0), ("p3o", True, 0)] + [("ppo_lag", s, k) for s in (False, True)
                                                                for k in (0, 1, 2)]
-    assert len([c for c in matrix_cells(real) if c.kind == "train"]) == 30
+    assert len([c for c in matrix_cells(real) if c.kind == "train"]) == 6 + 4 * 2 * 2  # PPOLag 3 seeds, others 2
     factor = late_update_factor("ppo_lag", {}, 20_000, 1_200_000)
     assert 1.05 < factor < 2.0  # the last epochs make all 40 passes
     assert 1.0 <= late_update_factor("p3o", {}, 20_000, 1_200_000) < factor  # 10 passes at most
