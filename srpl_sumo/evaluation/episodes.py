@@ -12,7 +12,7 @@ import pandas as pd
 
 EPISODE_COLUMNS = ("scenario_id", "reward", "cost", "route_completion", "success", "out_of_road", "crash_steps",
                    "length")
-ROW_COLUMNS = EPISODE_COLUMNS + ("episode", "scenario_index", "outcome", "simulation_error", "traffic", "rules",
+ROW_COLUMNS = EPISODE_COLUMNS + ("episode", "scenario_index", "outcome", "simulation_error", "traffic", "task", "rules",
                                  "noise_sigma", "seed", "video")
 """The columns of the rows `evaluate_policy` streams to `rows_csv` (the returned frame has the same ones)."""
 
@@ -28,7 +28,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     "expert" replays the logged ego through the same env (`ego_control="log_replay"`); "random"
     draws uniform actions from a generator seeded with `seed`. Lidar noise of `noise_sigma` is added
     by `LidarNoise`. Columns: `EPISODE_COLUMNS` plus episode, scenario_index, outcome (the episode's one
-    outcome), traffic, rules, noise_sigma, seed, simulation_error; with `video_dir`, the first
+    outcome), traffic, task, rules, noise_sigma, seed, simulation_error; with `video_dir`, the first
     `video_episodes` episodes (None: all) are also written as videos there (`evaluation.video`, with the S2C
     distribution in the frames of SRPL agents) and their file names are in a `video` column.
     One scenario failing in any way (a refusal, a conversion error, a crash inside an episode) is that
@@ -57,11 +57,12 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
     if video_dir is not None:
         kwargs["render_mode"] = "rgb_array"
     base = ScenarioDrivingEnv(**kwargs)
+    _refuse_other_layout(policy, base)
     env = LidarNoise(base, noise_sigma, base.config.lidar.num_beams) if noise_sigma > 0 else base
     n = base.num_scenarios if episodes is None else int(episodes)
     rng = np.random.default_rng(seed)
     rows = []
-    fixed = {"traffic": traffic, "rules": base.config.rules, "noise_sigma": float(noise_sigma), "seed": int(seed)}
+    fixed = {"traffic": traffic, "task": base.config.task, "rules": base.config.rules, "noise_sigma": float(noise_sigma), "seed": int(seed)}
     sink = _RowSink(rows_csv)
     try:
         for k in tqdm(range(n), desc=f"evaluate {policy if isinstance(policy, str) else 'policy'}",
@@ -163,6 +164,17 @@ class _RowSink:
         if self._file is not None:
             self._file.close()
             self._file = None
+
+
+def _refuse_other_layout(policy: Any, base: Any) -> None:
+    """A policy trained on another observation layout (`Policy.check_layout`) is refused before any episode."""
+    check = getattr(policy, "check_layout", None)
+    if callable(check):
+        try:
+            check(base.config.observation_layout, where="evaluate_policy")
+        except ValueError:
+            base.close()
+            raise
 
 
 def _run_episode(env: Any, base: Any, policy: Any, rng: np.random.Generator, obs: np.ndarray,

@@ -70,7 +70,7 @@ class _Run:
                sigma: float) -> pd.DataFrame | None:
         """An agent's episodes over all its seeds (seed column added); None when no seed finished."""
         frames = []
-        for seed in self.spec.seeds:
+        for seed in self.spec.seeds_of(algo):
             df = self.episodes(ids.eval_id(ids.agent_id(train_ds, algo, srpl, seed), eval_ds, count, sigma))
             if df is not None:
                 frames.append(df.assign(seed=seed))
@@ -79,7 +79,7 @@ class _Run:
     def finished_seeds(self, cell_of_agent, dataset: str):
         """(algo, srpl, seed, cell id) of every finished cell `cell_of_agent(agent_id)` on `dataset`."""
         for algo, srpl in self.agents():
-            for seed in self.spec.seeds:
+            for seed in self.spec.seeds_of(algo):
                 cid = cell_of_agent(ids.agent_id(dataset, algo, srpl, seed))
                 if is_done(self.run_dir, cid):
                     yield algo, srpl, seed, cid
@@ -139,6 +139,10 @@ def _main_tables(run: _Run, written: dict[str, Any]) -> list[pd.DataFrame]:
         written["table_ii"] = write_table_ii(table_ii, spec.algos, run.tables_dir, n_val)
         wilcoxon_tables["Table II"] = table_ii
     written["wilcoxon"] = write_wilcoxon_report(wilcoxon_tables, spec.algos, run.tables_dir)
+    if any(d.split == "scene" for d in spec.trained_datasets):  # real data: each agent beside the study's row
+        from srpl_sumo.report.study import write_study_comparison
+
+        written["table_i_vs_study"] = write_study_comparison(table_i, spec.algos, run.tables_dir)
     return all_episodes
 
 
@@ -285,7 +289,7 @@ def _files(written: Mapping[str, Any], *names: str) -> list[Path]:
 def _index_section(run: _Run, written: dict[str, Any], hashes: Mapping[str, str], notes: list[str]) -> Path:
     """index.md: notes, the main tables inline, links per section, provenance."""
     spec = run.spec
-    sections = {"Tables": _files(written, "table_i", "table_ii", "wilcoxon", "dataset_statistics",
+    sections = {"Tables": _files(written, "table_i", "table_ii", "wilcoxon", "table_i_vs_study", "dataset_statistics",
                                  "robustness_table", "stabilisation_table"),
                 "Per-episode results": _files(written, "episodes"),
                 "Training curves": _files(written, "training_plots"),
@@ -296,11 +300,31 @@ def _index_section(run: _Run, written: dict[str, Any], hashes: Mapping[str, str]
     if "table_ii" in written:
         inline["Table II (zero-shot cross-dataset)"] = written["table_ii"]["md"]
     inline["Wilcoxon report"] = written["wilcoxon"]["md"]
+    if "table_i_vs_study" in written:
+        inline["Each agent beside the study's Table I and the Expert"] = written["table_i_vs_study"]["md"]
     if "dataset_statistics" in written:
         inline["Dataset statistics"] = written["dataset_statistics"]["md"]
     return write_index(run.run_dir, title=f"srpl-sumo matrix run: {spec.name}", config=spec.to_dict(),
                        versions=versions(), seeds=spec.seeds, scenario_set_hashes=hashes,
                        sections=sections, inline=inline, notes=notes)
+
+
+def publish_policies(run: _Run) -> list[Path]:
+    """Copy each finished training cell's policy file to `<run>/policies/<agent>.pt` (the published set)."""
+    from srpl_sumo.utils.io import atomic_write_bytes
+
+    out = []
+    for ds in run.spec.trained_datasets:
+        for _algo, _srpl, _seed, cid in run.finished_seeds(ids.train_id, ds.key):
+            policy = read_done(run.run_dir, cid)["result"].get("policy")
+            src = run.run_dir / policy if policy else None
+            if src is None or not src.is_file():
+                continue
+            dst = run.run_dir / "policies" / f"{cid.removeprefix('train-')}.pt"
+            if not dst.is_file() or dst.read_bytes() != src.read_bytes():
+                atomic_write_bytes(dst, src.read_bytes())
+            out.append(dst)
+    return out
 
 
 def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
@@ -317,7 +341,15 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
     trained = spec.trained_datasets
     notes = [(f"matrix `{spec.name}` (spec hash `{spec.spec_hash()}`): {len(spec.algos)} algorithms x "
               f"{len(spec.srpl)} variants x {len(trained)} datasets x {len(spec.seeds)} seeds, "
-              f"{spec.total_steps:,} steps per run")]
+              f"{spec.total_steps:,} steps per run; task `{spec.task}`, rules `{spec.rules}`")]
+    notes += [f"{d.title}: scene split `{d.split_hash}` ("
+              + (f"{d.train_count} train / {d.val_count} validation scenes)" if d.trained else
+                 f"{d.val_count} scenes, evaluated only)") for d in spec.datasets if d.split == "scene" and d.split_hash]
+    published = publish_policies(run)
+    if published:
+        size = sum(p.stat().st_size for p in published)
+        notes.append(f"published policies (srpl_sumo.algos.policy's format; `srpl-sumo evaluate --policy FILE`): "
+                     f"`policies/`, {len(published)} files, {size / 2**20:.1f} MB")
     if len(trained) < len(spec.datasets):
         notes.append("evaluated only (no agent trains on it; Expert and zero-shot transfer in Table II): "
                      + ", ".join(d.title for d in spec.datasets if not d.trained))
