@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 import pytest
-from sim.helpers import LANE0_Y, road_scenario, track
+from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 from srpl_sumo.env import ScenarioDrivingEnv
 from srpl_sumo.env.config import task_config
 from srpl_sumo.env.metadrive_obs import LIDAR, MetaDriveObservation, MetaDriveRoute
-from srpl_sumo.scenario.model import MapData, Polyline
+from srpl_sumo.scenario.model import MapData, ObjectType, Polyline
 from srpl_sumo.sim.geometry import box_corners
 from srpl_sumo.sim.traffic import KIND_OBJECT, KIND_VEHICLE
 
@@ -135,3 +135,39 @@ def test_paper_observation_keeps_its_layout(shared_scenarios, tmp_path):
     obs, _ = env.reset(seed=0, options={"scenario_index": 0})
     env.close()
     assert obs.shape == (156,) and env.prep.metadrive_observation is None
+
+
+def _paper_scene():
+    n = 91
+    ego = track("ego", 20.0 + 0.8 * np.arange(n), LANE0_Y, 8.0)
+    lead = track("lead", 45.0 + 0.6 * np.arange(n), LANE0_Y, 6.0)
+    side = track("side", 30.0 + 0.9 * np.arange(n), LANE1_Y, 9.0)
+    parked = track("parked", np.full(n, 70.0), LANE1_Y + 3.0, 0.0, length=5.0, width=2.0)
+    ped = track("ped", np.full(n, 55.0), LANE0_Y - 3.0, 0.0, kind=ObjectType.PEDESTRIAN, length=0.5, width=0.5)
+    return road_scenario([ego, lead, side, parked, ped])
+
+
+PAPER_SHA256 = "d824875e39d34e49a89c538ff0b42fd5caf6cabe5e059a2941ad96dbe7fe318f"
+"""sha256 of the (21, 156) float32 paper observations below, computed at main 5efdcba, before issue 25's
+second round touched the metadrive observation (the paper path must not move by a bit)."""
+PAPER_PROBE = {0: [0.455, 1.0, 0.214, 0.5, 0.266667, 0.55, 0.65, 0.5],
+               10: [1.0, 0.543600, 0.194753, 0.35, 0.294667, 0.54985, 0.649634, 0.533504],
+               20: [0.349025, 0.162377, 0.197919, 0.35, 0.322667, 0.548516, 0.647562, 0.576129]}
+"""A few of those values (entries 0, 120, 125, 132, 134, 136, 140, 155), to say where a changed hash differs."""
+
+
+def test_paper_observation_is_bit_identical_to_main(tmp_path):
+    import hashlib
+
+    env = ScenarioDrivingEnv(scenario_objects=[_paper_scene()], traffic="replay", cache_root=tmp_path)
+    obs, _ = env.reset(seed=0, options={"scenario_index": 0})
+    rows = [obs]
+    for a in [(0.5, 0.0), (0.3, 0.2), (-0.2, -0.1), (0.0, 0.05), (1.0, -0.3)] * 4:
+        obs, *_ = env.step(np.asarray(a, np.float32))
+        rows.append(obs)
+    env.close()
+    arr = np.asarray(rows, np.float32)
+    assert arr.shape == (21, 156)
+    for step, values in PAPER_PROBE.items():
+        np.testing.assert_allclose(arr[step, [0, 120, 125, 132, 134, 136, 140, 155]], values, atol=2e-6)
+    assert hashlib.sha256(arr.tobytes()).hexdigest() == PAPER_SHA256
