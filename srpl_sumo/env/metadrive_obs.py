@@ -18,7 +18,6 @@ import math
 import numpy as np
 import shapely
 
-from ..sim.geometry import box_circles
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
 from ..sim.traffic import KIND_VEHICLE
 
@@ -90,6 +89,7 @@ class MetaDriveRoute:
         self.heading = np.arctan2(d[:, 1], d[:, 0])
         self.acc = np.cumsum(self.seg_len)  # accumulated length at each segment's end
         self.length_m = float(self.acc[-1])
+        self._acc_slack = self.acc + 0.1
 
     def local_coordinates(self, x: float, y: float) -> tuple[float, float]:
         """(longitudinal, lateral) on the segment nearest the point (whole path, first of ties), unclamped."""
@@ -107,7 +107,7 @@ class MetaDriveRoute:
 
     def segment_at(self, long_m: float) -> int:
         """`InterpolatingLine.segment`: the first segment with accumulated length + 0.1 >= `long_m`, else the last."""
-        return min(int(np.searchsorted(self.acc + 0.1, long_m, side="left")), len(self.acc) - 1)
+        return min(int(np.searchsorted(self._acc_slack, long_m, side="left")), len(self.acc) - 1)
 
     def position(self, long_m: float) -> np.ndarray:
         """`InterpolatingLine.get_point` on the centre line (extrapolates a little past a segment's end)."""
@@ -120,32 +120,40 @@ class MetaDriveRoute:
         return np.asarray(pts + [self.position(self.length_m)])
 
 
+_CLASS_UP_TO = np.array([v[0] for v in VEHICLE_CLASSES])
+_CLASS_LENGTH = np.array([v[1] for v in VEHICLE_CLASSES])
+_CLASS_WIDTH = np.array([v[2] for v in VEHICLE_CLASSES])
+_SIGN_A = np.array([-1.0, 1.0, 1.0, -1.0])[None, :, None]  # corner k = centre + s_a a / 2 + s_b b / 2, with
+_SIGN_B = np.array([-1.0, -1.0, 1.0, 1.0])[None, :, None]  # a = c1 - c0 and b = c2 - c1 (consecutive corners)
+
+
+def _resized(c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vehicle boxes (n, 4, 2) at their MetaDrive class's size about their centres: corners, centres, radii."""
+    centre = 0.5 * (c[:, 0] + c[:, 2])
+    a, b = c[:, 1] - c[:, 0], c[:, 2] - c[:, 1]
+    la, lb = np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]), np.sqrt(b[:, 0] * b[:, 0] + b[:, 1] * b[:, 1])
+    a_long = la >= lb
+    cls = np.searchsorted(_CLASS_UP_TO, np.where(a_long, la, lb), side="left")
+    new_len, new_wid = _CLASS_LENGTH[cls], _CLASS_WIDTH[cls]
+    half_a = a * (0.5 * np.where(a_long, new_len, new_wid) / np.maximum(la, 1e-9))[:, None]
+    half_b = b * (0.5 * np.where(a_long, new_wid, new_len) / np.maximum(lb, 1e-9))[:, None]
+    corners = centre[:, None, :] + _SIGN_A * half_a[:, None, :] + _SIGN_B * half_b[:, None, :]
+    return corners, centre, 0.5 * np.sqrt(new_len * new_len + new_wid * new_wid)
+
+
 def metadrive_vehicle_boxes(corners: np.ndarray, kind: np.ndarray) -> np.ndarray:
     """Vehicle boxes resized to their MetaDrive class (by logged length), other boxes as they are."""
     out = np.array(corners, dtype=np.float64).reshape(-1, 4, 2)
-    veh = np.flatnonzero(np.asarray(kind) == KIND_VEHICLE)
-    if len(veh) == 0:
-        return out
-    c = out[veh]
-    centre = c.mean(axis=1, keepdims=True)
-    a, b = c[:, 1] - c[:, 0], c[:, 2] - c[:, 1]
-    la, lb = np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1])
-    length = np.maximum(la, lb)
-    cls = np.searchsorted(np.array([v[0] for v in VEHICLE_CLASSES]), length, side="left")
-    new_len = np.array([v[1] for v in VEHICLE_CLASSES])[cls]
-    new_wid = np.array([v[2] for v in VEHICLE_CLASSES])[cls]
-    fa = np.where(la >= lb, new_len, new_wid) / np.maximum(la, 1e-9)
-    fb = np.where(la >= lb, new_wid, new_len) / np.maximum(lb, 1e-9)
-    ua, ub = a / np.maximum(la, 1e-9)[:, None], b / np.maximum(lb, 1e-9)[:, None]
-    r = c - centre
-    pa = (r * ua[:, None]).sum(-1, keepdims=True) * ua[:, None]
-    pb = (r * ub[:, None]).sum(-1, keepdims=True) * ub[:, None]
-    out[veh] = centre + pa * fa[:, None, None] + pb * fb[:, None, None]
+    veh = np.asarray(kind) == KIND_VEHICLE
+    if veh.any():
+        out[veh] = _resized(out[veh])[0]
     return out
 
 
 class MetaDriveObservation:
-    """The 161-value observation of one scenario: route, checkpoints and line index built once, then per step."""
+    """The 161-value observation of one scenario: route, checkpoints and line index built once, then per step.
+
+    Per step: vehicles resized in one pass (no per-box work), and the lidar given their circles."""
 
     def __init__(self, route_xy: np.ndarray, line_segments: np.ndarray, max_lateral_dist_m: float = 4.0,
                  lidar: RangeSensorConfig | None = None, side_detector: RangeSensorConfig | None = None,
@@ -156,12 +164,14 @@ class MetaDriveObservation:
         self.lidar = Lidar(lidar or RangeSensorConfig(120, 50.0))
         self.side = SideDetector(simplify_segments(line_segments), side_detector or RangeSensorConfig(12, 50.0))
         self.metadrive_vehicle_sizes = metadrive_vehicle_sizes
+        self._empty_lidar = np.ones(self.lidar.config.num_beams)
+        self._lidar_range_m = self.lidar.config.range_m
 
     def observe(self, x: float, y: float, heading: float, speed_mps: float, steering: float,
                 last_action: tuple[float, float], prev_heading: float, corners: np.ndarray,
                 kind: np.ndarray) -> np.ndarray:
         """The (161,) float32 observation at the ego pose, as `LidarStateObservation.observe` orders it."""
-        obs = np.zeros(OBS_DIM)
+        obs = np.empty(OBS_DIM)
         # MetaDrive's SideDetector starts at 90 degrees (ray 0 points left), counter-clockwise
         obs[SIDE] = self.side.scan(x, y, heading + 0.5 * math.pi) / self.side.config.range_m
         route = self.route
@@ -175,14 +185,25 @@ class MetaDriveObservation:
         obs[17] = math.acos(min(max(math.cos(heading - prev_heading), 0.0), 1.0)) / YAW_DT_S
         obs[18] = (lat_m * 2.0 / MAX_LANE_WIDTH_M + 1.0) / 2.0
         self._navigation(obs, x, y, heading, long_m, lat_m)
-        if len(corners):
-            boxes = metadrive_vehicle_boxes(corners, kind) if self.metadrive_vehicle_sizes else corners
-            ranges = self.lidar.scan(x, y, heading, boxes, box_circles(boxes))
-        else:
-            ranges = np.full(self.lidar.config.num_beams, self.lidar.config.range_m)
-        obs[LIDAR] = ranges / self.lidar.config.range_m
+        obs[LIDAR] = self._lidar(x, y, heading, corners, kind)
         np.clip(obs, 0.0, 1.0, out=obs)
         return obs.astype(np.float32)
+
+    def _lidar(self, x: float, y: float, heading: float, corners: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        """Lidar distances / range against the boxes, vehicles at their MetaDrive size (the lidar culls by the
+        circles passed: a resized vehicle's circle is its class's, known without recomputing it)."""
+        c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+        if len(c) == 0:
+            return self._empty_lidar
+        centre = 0.5 * (c[:, 0] + c[:, 2])
+        d = c[:, 0] - centre
+        radius = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+        if self.metadrive_vehicle_sizes:
+            veh = np.asarray(kind) == KIND_VEHICLE
+            if veh.any():
+                c = c.copy()
+                c[veh], centre[veh], radius[veh] = _resized(c[veh])
+        return self.lidar.scan(x, y, heading, c, (centre, radius)) / self._lidar_range_m
 
     def _navigation(self, obs: np.ndarray, x: float, y: float, heading: float, long_m: float, lat_m: float) -> None:
         """`TrajectoryNavigation.update_localization`: 9 checkpoints (both slots the forward projection), lateral,
@@ -200,3 +221,4 @@ class MetaDriveObservation:
         obs[37] = (lat_m / self.max_lateral_dist_m + 1.0) / 2.0
         rel = self.route.heading_at(long_m) - heading
         obs[38] = (math.atan2(math.sin(rel), math.cos(rel)) / math.pi + 1.0) / 2.0
+        obs[39:41] = 0.0

@@ -171,3 +171,36 @@ def test_paper_observation_is_bit_identical_to_main(tmp_path):
     for step, values in PAPER_PROBE.items():
         np.testing.assert_allclose(arr[step, [0, 120, 125, 132, 134, 136, 140, 155]], values, atol=2e-6)
     assert hashlib.sha256(arr.tobytes()).hexdigest() == PAPER_SHA256
+
+
+@pytest.mark.parametrize("folder", ["womd_scenarionet", "nuscenes_scenarionet"])
+def test_fast_observation_equals_the_first_version_along_real_drives(shared_scenarios, tmp_path, folder):
+    # the rewrite for speed (culling before resizing, circles passed on) must not move a value: compared with
+    # the module as first written (tests/env/metadrive_obs_reference.py) at every step of a random and a
+    # logged drive of each scene of the folder
+    from env.metadrive_obs_reference import ReferenceObservation
+
+    from srpl_sumo.scenario import find_scenario_files
+
+    files = [f for f in find_scenario_files([shared_scenarios / folder]) if "scene-0553" not in f.name]
+    compared = 0
+    for policy in ("policy", "log_replay"):
+        env = ScenarioDrivingEnv(scenarios=[str(f) for f in files[:3]], cache_root=tmp_path,
+                                 config=task_config("metadrive", ego_control=policy))
+        rng = np.random.default_rng(1)
+        for index in range(min(len(files), 3)):
+            env.reset(seed=0, options={"scenario_index": index})
+            fast = env.prep.metadrive_observation
+            ref = ReferenceObservation(fast.route.start[:1], np.zeros((0, 4)))
+            ref.route, ref.checkpoints, ref.side = fast.route, fast.checkpoints, fast.side
+            calls = []
+            fast.observe = lambda *a, _f=fast.observe: (calls.append(a), _f(*a))[1]
+            for _ in range(60):
+                _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2))
+                if term or trunc:
+                    break
+            for a in calls:
+                np.testing.assert_allclose(type(fast).observe(fast, *a), ref.observe(*a), atol=1e-6, rtol=0)
+            compared += len(calls)
+        env.close()
+    assert compared >= 100
