@@ -8,7 +8,14 @@ shifted by its first ego position), with this env's traffic frame of that step. 
 ego state, navigation, lidar): the share of entries within 0.02 of MetaDrive's, per scene and over all;
 per entry the share too, so the rest can be explained. Writes a CSV of both.
 
-    python benchmarks/md_observation.py [--peer PATH] [--csv reports/md_observation.csv]
+Scenes in any format the package reads (`--scenarios`, files or folders): ScenarioNet pickles are linked as
+they are; any other format (GPUDrive JSON, WOMD TFRecord) is written as a ScenarioNet pickle with the
+package's writer (`srpl_sumo.scenario.write_scenarionet`) into a temporary folder, and both simulators read
+that pickle (GPUDrive's map types renamed to MetaDrive's first: `METADRIVE_KINDS`). Each scene gets its own folder with the dataset summary MetaDrive's loader needs (file name ->
+the pickle's `metadata`, and an empty mapping: `../shared/tools/metadrive_peer/mksummary.py`).
+
+    python benchmarks/md_observation.py [--peer PATH] [--scenarios PATH ...] [--limit N]
+        [--csv reports/md_observation.csv]
 """
 
 from __future__ import annotations
@@ -26,25 +33,75 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-MKSUMMARY = SHARED / "tools" / "metadrive_peer" / "mksummary.py"
 DATA = [SHARED / "scenarios" / "womd_scenarionet", SHARED / "scenarios" / "nuscenes_scenarionet",
-        SHARED / "scenarios_extra" / "womd_scenarionet_20s"]
+        SHARED / "scenarios_extra" / "womd_scenarionet_20s", SHARED / "scenarios" / "womd_gpudrive",
+        SHARED / "scenarios_extra" / "womd_gpudrive"]
 TOLERANCE = 0.02
 
 
-def run_metadrive(peer: str, files: list[Path], tmp: Path) -> dict[str, dict]:
-    """MetaDrive's observations and poses per file name (files that failed are missing, their error printed)."""
-    scenes = []
-    for f in files:
-        folder = tmp / f.stem
+METADRIVE_KINDS = {"road_edge": "ROAD_EDGE_BOUNDARY", "road_line": "ROAD_LINE_SOLID_SINGLE_WHITE",
+                   "crosswalk": "CROSSWALK"}
+"""GPUDrive's map types under MetaDrive's names. The writer keeps the source's type names, and MetaDrive builds
+nothing for a type it does not know (its side detector would see no line at all). A GPUDrive road line has no
+solid/broken kind; this project counts it as continuous (`env.lines`), so it goes to MetaDrive as solid."""
+
+
+def metadrive_kinds(scenario):
+    """The scenario with GPUDrive's road edge, road line and crosswalk types renamed to MetaDrive's."""
+    import dataclasses
+
+    def renamed(lines):
+        return tuple(dataclasses.replace(p, kind=METADRIVE_KINDS.get(p.kind, p.kind)) for p in lines)
+
+    m = scenario.map
+    new_map = dataclasses.replace(m, road_edges=renamed(m.road_edges), road_lines=renamed(m.road_lines),
+                                  crosswalks=renamed(m.crosswalks))
+    return dataclasses.replace(scenario, map=new_map)
+
+
+def stage_scenes(paths: list[str], tmp: Path, limit: int | None) -> list[tuple[str, Path]]:
+    """(scene name, ScenarioNet pickle) per scenario file, each in its own folder with MetaDrive's dataset
+    summary; files that cannot be read are reported in one line each and left out."""
+    import pickle
+
+    from srpl_sumo.scenario import ScenarioError, find_scenario_files, load
+    from srpl_sumo.scenario.safe_pickle import restricted_load
+    from srpl_sumo.scenario.scenarionet import MAPPING_FILE, SUMMARY_FILE, scenario_to_dict, scenarionet_file_name
+    from srpl_sumo.scenario.scenarionet import write_scenarionet
+    from srpl_sumo.utils.io import atomic_write_bytes
+
+    out: list[tuple[str, Path]] = []
+    for f in find_scenario_files(paths)[:limit]:
+        folder = tmp / f"scene_{len(out):03d}"
         folder.mkdir()
-        (folder / f.name).symlink_to(f.resolve())
-        subprocess.run([peer, str(MKSUMMARY), str(folder)], check=True, capture_output=True)
-        scenes.append({"key": f.name, "folder": str(folder), "max_steps": 400, "out": str(tmp / f"{f.stem}.npz")})
+        try:
+            if f.name.startswith("sd_") and f.suffix == ".pkl":  # ScenarioNet already: MetaDrive reads it as it is
+                target = folder / f.name
+                target.symlink_to(f.resolve())
+                metadata = restricted_load(f)["metadata"]
+            else:
+                scenario = metadrive_kinds(load(f))
+                target = folder / scenarionet_file_name(scenario)
+                write_scenarionet(scenario, target)
+                metadata = scenario_to_dict(scenario)["metadata"]
+        except (ScenarioError, OSError, KeyError, TypeError) as e:
+            print(f"{f}: not staged: {e}", file=sys.stderr)
+            continue
+        atomic_write_bytes(folder / SUMMARY_FILE, pickle.dumps({target.name: metadata}, protocol=4))
+        atomic_write_bytes(folder / MAPPING_FILE, pickle.dumps({target.name: ""}, protocol=4))
+        out.append((f.name, target))
+    return out
+
+
+def run_metadrive(peer: str, scenes: list[tuple[str, Path]], tmp: Path) -> dict[str, dict]:
+    """MetaDrive's observations and poses per scene name (scenes that failed are missing, their error printed)."""
+    job_scenes = [{"key": name, "folder": str(target.parent), "max_steps": 400, "out": str(tmp / f"md_{i:03d}.npz")}
+                  for i, (name, target) in enumerate(scenes)]
     job = tmp / "job.json"
-    job.write_text(json.dumps({"scenes": scenes}))
+    job.write_text(json.dumps({"scenes": job_scenes}))
     proc = subprocess.run([peer, str(Path(__file__).with_name("md_observation_side.py")), str(job)],
                           capture_output=True, text=True, check=False)
+    outs = {item["key"]: item["out"] for item in job_scenes}
     out = {}
     for line in proc.stdout.splitlines():
         if line.startswith("{"):
@@ -52,7 +109,7 @@ def run_metadrive(peer: str, files: list[Path], tmp: Path) -> dict[str, dict]:
             if "error" in r:
                 print(f"{r['key']}: MetaDrive: {r['error']}", file=sys.stderr)
                 continue
-            d = np.load(tmp / f"{Path(r['key']).stem}.npz")
+            d = np.load(outs[r["key"]])
             out[r["key"]] = {k: d[k] for k in d.files}
     if proc.returncode != 0:
         print(proc.stderr[-3000:], file=sys.stderr)
@@ -85,12 +142,39 @@ def observe_here(f: Path, md: dict, cache_root: str) -> tuple[np.ndarray, np.nda
     return np.asarray(rows), np.asarray(gaps)
 
 
+def compare(scenes: list[tuple[str, Path]], md: dict[str, dict], cache_root: str) -> list[dict]:
+    """Per scene: both observations, which entries agree, the share per block; one printed row each."""
+    from srpl_sumo.env.metadrive_obs import BLOCKS
+
+    rows = []
+    print(f"{'scene':<52} {'steps':>5} {'gap m':>6} " + " ".join(f"{b:>13}" for b in BLOCKS))
+    for name, target in scenes:
+        if name not in md:
+            print(f"{name[:52]:<52} MetaDrive gave no result")
+            continue
+        try:
+            here, gaps = observe_here(target, md[name], cache_root)
+        except (ValueError, RuntimeError, OSError) as e:
+            print(f"{name[:52]:<52} here: {e}")
+            continue
+        theirs = md[name]["obs"].astype(np.float32)
+        ok = np.abs(here - theirs) <= TOLERANCE + 1e-6
+        shares = {b: float(ok[:, sl].mean()) for b, sl in BLOCKS.items()}
+        rows.append({"scene": name, "steps": len(ok), "max_pose_gap_m": float(gaps.max()), **shares, "ok": ok,
+                     "here": here, "metadrive": theirs, "step": md[name]["step"]})
+        print(f"{name[:52]:<52} {len(ok):5d} {gaps.max():6.2f} " + " ".join(f"{shares[b]:13.3f}" for b in BLOCKS))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--peer", default=None, help="the MetaDrive venv's python (default: SRPL_METADRIVE_PYTHON, .peers/)")
-    ap.add_argument("--data", nargs="+", default=[str(d) for d in DATA])
+    ap.add_argument("--scenarios", nargs="+", default=[str(d) for d in DATA],
+                    help="scenario files or folders, any format the package reads (default: the ScenarioNet and GPUDrive sets)")
+    ap.add_argument("--limit", type=int, default=None, help="at most this many scenes (in file order)")
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
     ap.add_argument("--csv", default=str(ROOT / "reports" / "md_observation.csv"))
+    ap.add_argument("--save", default=None, help="a folder for both observations per scene (.npz: here, metadrive, step)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from srpl_sumo.env.metadrive_obs import BLOCKS, OBS_DIM
@@ -98,29 +182,21 @@ def main(argv: list[str] | None = None) -> int:
     from srpl_sumo.utils.peers import peer_python
 
     peer = str(peer_python("metadrive", args.peer))
-    files = sorted(f for d in args.data for f in Path(d).glob("sd_*.pkl"))
-    if not files:
-        print(f"{args.data}: no ScenarioNet files (sd_*.pkl)")
-        return 1
     with tempfile.TemporaryDirectory(prefix="md_obs_") as tmp:
-        md = run_metadrive(peer, files, Path(tmp))
-    within, counts, table = np.zeros(OBS_DIM), 0, []
-    print(f"{'scene':<52} {'steps':>5} {'gap m':>6} " + " ".join(f"{b:>13}" for b in BLOCKS))
-    for f in files:
-        if f.name not in md:
-            print(f"{f.name[:52]:<52} MetaDrive gave no result")
-            continue
-        try:
-            here, gaps = observe_here(f, md[f.name], args.cache_root)
-        except (ValueError, RuntimeError, OSError) as e:
-            print(f"{f.name[:52]:<52} here: {e}")
-            continue
-        ok = np.abs(here - md[f.name]["obs"].astype(np.float32)) <= TOLERANCE + 1e-6
-        within += ok.sum(axis=0)
-        counts += len(ok)
-        shares = {b: float(ok[:, sl].mean()) for b, sl in BLOCKS.items()}
-        table.append({"scene": f.name, "steps": len(ok), "max_pose_gap_m": float(gaps.max()), **shares})
-        print(f"{f.name[:52]:<52} {len(ok):5d} {gaps.max():6.2f} " + " ".join(f"{shares[b]:13.3f}" for b in BLOCKS))
+        scenes = stage_scenes(args.scenarios, Path(tmp), args.limit)
+        if not scenes:
+            print(f"{args.scenarios}: no scenario staged")
+            return 1
+        md = run_metadrive(peer, scenes, Path(tmp))
+        rows = compare(scenes, md, args.cache_root)
+    within = np.sum([r["ok"].sum(axis=0) for r in rows], axis=0) if rows else np.zeros(OBS_DIM)
+    counts = sum(len(r["ok"]) for r in rows)
+    if args.save:
+        Path(args.save).mkdir(parents=True, exist_ok=True)
+        for r in rows:
+            np.savez(Path(args.save) / f"{Path(r['scene']).stem}.npz", here=r["here"], metadrive=r["metadrive"],
+                     step=r["step"])
+    table = rows
     if not counts:
         return 1
     total = {b: float(within[sl].sum() / (counts * (sl.stop - sl.start))) for b, sl in BLOCKS.items()}
