@@ -1,6 +1,6 @@
 """Env throughput: steps/s per process, reset time, peak RSS, time split, ratio to bare simulationStep.
 
-    python benchmarks/bench_env.py [--json] [--steps 300] [--repeats 3]
+    python benchmarks/bench_env.py [--json] [--steps 300] [--repeats 3] [--task paper metadrive] [--metadrive-steps N]
 
 Rows: policy (random, expert) x traffic (replay, reactive) x set (real WOMD, real nuScenes, synthetic).
 Per row the median over repeats of CPU-time steps/s with resets (the machine may be shared: wall-clock is
@@ -37,6 +37,33 @@ def _sets() -> dict[str, dict]:
     return {"womd": {"scenarios": str(SHARED / "womd_scenarionet")},
             "nuscenes": {"scenarios": str(SHARED / "nuscenes_scenarionet")},
             "synthetic": {"synthetic": "womd-like", "synthetic_count": 3, "synthetic_seed": 0}}
+
+
+def _metadrive_row(args) -> dict | None:
+    """MetaDrive's own throughput on the WOMD ScenarioNet scenes (a temporary dataset folder of links and its
+    summary), through the shared tools' bench.py in the peer venv; None (and one line) when it fails."""
+    import pickle
+    import subprocess
+    import tempfile
+
+    from srpl_sumo.scenario.safe_pickle import restricted_load
+    from srpl_sumo.utils.peers import peer_python
+
+    files = sorted(Path(_sets()["womd"]["scenarios"]).glob("sd_*.pkl"))
+    with tempfile.TemporaryDirectory(prefix="bench_md_") as tmp:
+        for f in files:
+            (Path(tmp) / f.name).symlink_to(f.resolve())
+        summary = {f.name: restricted_load(f)["metadata"] for f in files}
+        (Path(tmp) / "dataset_summary.pkl").write_bytes(pickle.dumps(summary, protocol=4))
+        (Path(tmp) / "dataset_mapping.pkl").write_bytes(pickle.dumps({f.name: "" for f in files}, protocol=4))
+        cmd = [str(peer_python("metadrive", None)), str(ROOT.parent / "shared" / "tools" / "metadrive_peer" / "bench.py"),
+               "--data", tmp, "--num_scenarios", str(len(files)), "--steps", str(args.metadrive_steps)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[len("RESULT "):])
+    print(f"MetaDrive bench failed: {proc.stderr.strip().splitlines()[-1:] }", file=sys.stderr)
+    return None
 
 
 def _run(env, policy: str, steps: int, seed: int) -> dict:
@@ -96,7 +123,12 @@ def main() -> int:
     ap.add_argument("--worker-steps", type=int, default=3000, help="steps per worker job in the scaling rows")
     ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
     ap.add_argument("--render-only", action="store_true", help="only the render rows")
-    ap.add_argument("--task", default="paper", choices=("paper", "metadrive"), help="task profile (env.config.task_config)")
+    ap.add_argument("--task", nargs="+", default=["paper"], choices=("paper", "metadrive"),
+                    help="task profiles (env.config.task_config); several: each row of each, interleaved in one run")
+    ap.add_argument("--traffic", nargs="+", default=["replay", "reactive"], choices=("replay", "reactive"))
+    ap.add_argument("--metadrive-steps", type=int, default=0,
+                    help="also run MetaDrive's ScenarioEnv (random actions, its replayed traffic) on the real WOMD "
+                         "ScenarioNet scenes for this many steps, in the same run (../shared/tools/metadrive_peer/bench.py)")
     ap.add_argument("--rows-only", action="store_true", help="only the step rows (no worker scaling, no render rows)")
     ap.add_argument("--sets", nargs="+", default=None, help="only these sets (womd, nuscenes, synthetic)")
     ap.add_argument("--scaling", action="store_true",
@@ -119,38 +151,42 @@ def main() -> int:
     for set_name, kw in _sets().items():
         if args.sets and set_name not in args.sets:
             continue
-        for traffic in ("replay", "reactive"):
-            for policy in ("random", "expert"):
-                cfg = task_config(args.task, ego_control="log_replay" if policy == "expert" else "policy")
-                env = ScenarioDrivingEnv(traffic=traffic, cache_root=args.cache_root, config=cfg, **kw)
-                for i in range(env.num_scenarios):
-                    try:
-                        env.prepare(i)  # conversion (cache) outside the timing
-                    except ValueError:
-                        pass  # screened out (no driving task): the env's resets skip it too
-                reps = [_run(env, policy, args.steps, seed) for seed in range(args.repeats)]
-                row = {k: float(np.median([r[k] for r in reps])) for k in reps[0]}
-                row["bare_step_ms"] = _bare_step_ms(env, 80) if traffic == "reactive" else 0.0
-                row["ratio_vs_bare"] = row["step_cpu_ms"] / row["bare_step_ms"] if row["bare_step_ms"] else float("nan")
-                row.update(set=set_name, traffic=traffic, policy=policy)
-                rows.append(row)
-                env.close()
+        for traffic, policy, task in ((t, p, k) for t in args.traffic for p in ("random", "expert") for k in args.task):
+            cfg = task_config(task, ego_control="log_replay" if policy == "expert" else "policy")
+            env = ScenarioDrivingEnv(traffic=traffic, cache_root=args.cache_root, config=cfg, **kw)
+            for i in range(env.num_scenarios):
+                try:
+                    env.prepare(i)  # conversion (cache) outside the timing
+                except ValueError:
+                    pass  # screened out (no driving task): the env's resets skip it too
+            reps = [_run(env, policy, args.steps, seed) for seed in range(args.repeats)]
+            row = {k: float(np.median([r[k] for r in reps])) for k in reps[0]}
+            row["bare_step_ms"] = _bare_step_ms(env, 80) if traffic == "reactive" else 0.0
+            row["ratio_vs_bare"] = row["step_cpu_ms"] / row["bare_step_ms"] if row["bare_step_ms"] else float("nan")
+            row.update(set=set_name, traffic=traffic, policy=policy, task=task)
+            rows.append(row)
+            env.close()
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    metadrive = _metadrive_row(args) if args.metadrive_steps else None
     scaling = {} if args.rows_only else _two_vs_one(args)
     render = {} if args.rows_only else _render_rows(args)
     if args.json:
-        print(json.dumps({"rows": rows, "peak_rss_mb": peak_rss_mb, "workers": scaling, "render": render}, indent=2))
+        print(json.dumps({"rows": rows, "metadrive": metadrive, "peak_rss_mb": peak_rss_mb, "workers": scaling, "render": render}, indent=2))
         return 0
-    print("| set | traffic | policy | steps/s (CPU, with resets) | steps/s (wall) | steps/s (CPU, steps only) | "
+    print("| task | set | traffic | policy | steps/s (CPU, with resets) | steps/s (wall) | steps/s (CPU, steps only) | "
           "steps/episode | reset ms (CPU) | cold / warm reset ms | warm share | SUMO ms | sensors+reward ms "
           "| bare step ms | env step / bare |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['set']} | {r['traffic']} | {r['policy']} | {r['cpu_steps_per_s']:.0f} | {r['wall_steps_per_s']:.0f} | "
+        print(f"| {r['task']} | {r['set']} | {r['traffic']} | {r['policy']} | {r['cpu_steps_per_s']:.0f} | {r['wall_steps_per_s']:.0f} | "
               f"{r['step_only_steps_per_s']:.0f} | {r['episode_steps']:.0f} | {r['reset_ms']:.1f} | "
               f"{r['cold_reset_ms']:.1f} / {r['warm_reset_ms']:.1f} | {r['warm_share']:.2f} | {r['sumo_ms']:.3f} | "
               f"{r['sensors_ms']:.3f} | {r['bare_step_ms']:.3f} | {r['ratio_vs_bare']:.1f} |")
-    print(f"\npeak RSS (this process): {peak_rss_mb:.0f} MB")
+    print(f"\npeak RSS (this process): {peak_rss_mb:.0f} MB; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    if metadrive:
+        print(f"MetaDrive ScenarioEnv, real WOMD, random actions, replayed traffic: {metadrive['steps_per_s_step_only']:.0f} "
+              f"steps/s (wall, steps only), {metadrive['steps_per_s_incl_resets']:.0f} with resets "
+              f"({metadrive['steps']} steps, {metadrive['episodes']} episodes); divide a row's wall steps/s by it for the ratio")
     if args.rows_only:
         return 0
     print(f"\nworkers, real WOMD reactive (wall-clock; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs):")
