@@ -134,7 +134,7 @@ def observe_here(f: Path, md: dict, cache_root: str) -> tuple[np.ndarray, np.nda
             x, y, h, v, h_prev, steer = md["pose"][k]
             frame = env.traffic.frame(prep.first_step + int(step))
             rows.append(observer.observe(x + shift[0], y + shift[1], h, v, steer, (0.0, 0.0), h_prev,
-                                         frame.corners, frame.kind))
+                                         frame.corners, frame.kind, frame.rows))
             s = env.ego.state
             gaps.append(float(np.hypot(s.x - x - shift[0], s.y - y - shift[1])))
     finally:

@@ -387,7 +387,8 @@ class ScenarioDrivingEnv(gym.Env):
         if prep.metadrive_observation is not None:  # config.observation == "metadrive"
             ep = self.ep
             return prep.metadrive_observation.observe(s.x, s.y, s.heading, s.speed_mps, ep.steering_cmd,
-                                                      ep.last_action, ep.prev_heading, frame.corners, frame.kind)
+                                                      ep.last_action, ep.prev_heading, frame.corners, frame.kind,
+                                                      frame.rows)
         if heading_error is None:
             heading_error = _wrap(s.heading - self.ep.ref_heading)
         obs = np.empty(cfg.obs_dim)

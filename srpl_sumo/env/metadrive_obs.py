@@ -14,10 +14,12 @@ have the size of MetaDrive's vehicle class for their logged length.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import shapely
 
+from ..scenario.model import ObjectType
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
 from ..sim.traffic import KIND_VEHICLE
 
@@ -37,9 +39,23 @@ MAX_SPEED_KMH = 80.0  # vehicle_config max_speed_km_h
 MAX_STEERING = 60.0  # BaseVehicle.MAX_STEERING: the normalised steering is divided by this (a MetaDrive quirk)
 YAW_DT_S = 0.1  # StateObservation.vehicle_state divides the heading change by 0.1
 MERGE_M = 1.0  # InterpolatingLine._get_properties joins points until they are more than 1 m apart
-VEHICLE_CLASSES = ((4.0, 4.3, 1.7), (5.2, 4.6, 1.85), (6.2, 4.87, 2.046), (math.inf, 5.74, 2.3))
-"""(logged length up to, length, width) of MetaDrive's S, M, L and XL vehicles (`manager/scenario_traffic_manager.py:
-get_vehicle_type`, `component/vehicle/vehicle_type.py`): replayed traffic vehicles take their class's size."""
+VEHICLE_CLASSES = ((4.0, 4.3, 1.7, 1.7), (5.2, 4.6, 1.85, 1.37), (6.2, 4.87, 2.046, 1.85), (math.inf, 5.74, 2.3, 2.8))
+"""(logged length up to, length, width, height) of MetaDrive's S, M, L and XL vehicles
+(`manager/scenario_traffic_manager.py: get_vehicle_type`, `component/vehicle/vehicle_type.py`): replayed traffic
+vehicles take their class's size."""
+LIDAR_HEIGHT_M = 1.2
+"""`Lidar.DEFAULT_HEIGHT`: MetaDrive's lidar rays run level at this height. A vehicle's chassis box is placed
+from HEIGHT / 2 to 3 HEIGHT / 2 above the ground (`BaseVehicle.reset` puts the body at HEIGHT / 2,
+`_create_vehicle_chassis` lifts the box by another HEIGHT / 2), so an XL vehicle (2.8 m: 1.4 to 4.2 m) is
+never hit: rays pass under buses and trucks."""
+PEDESTRIAN_RADIUS_M = 0.35
+"""`Pedestrian.RADIUS`: a replayed pedestrian is a 0.35 m cylinder whatever its logged box
+(`component/traffic_participants/pedestrian.py`)."""
+CYCLIST_SIZE_M = (1.75, 0.4)
+"""`Cyclist.DEFAULT_LENGTH`, `DEFAULT_WIDTH`: a replayed cyclist's box whatever its logged size."""
+BODY_VEHICLE, BODY_PEDESTRIAN, BODY_CYCLIST, BODY_LOGGED = 0, 1, 2, 3
+"""The body each track gets (`metadrive_bodies`): MetaDrive's vehicle class, cylinder, cyclist box, or the logged box
+(cones, barriers and other objects: the data model keeps no finer type than `ObjectType.OTHER`)."""
 
 
 SIMPLIFY_M = 0.05
@@ -62,6 +78,21 @@ def simplify_segments(segments: np.ndarray, tolerance_m: float = SIMPLIFY_M) -> 
             simple = pts[[0, -1]]
         out.append(np.hstack([simple[:-1], simple[1:]]))
     return np.vstack(out)
+
+
+TRAJECTORY_JUMP_M = 100.0  # parse_full_trajectory cuts the ego's positions at the first step-to-step jump over this
+
+
+def metadrive_trajectory(xy: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """The ego path as MetaDrive's `parse_full_trajectory` takes it: every stored position (valid or not) up to,
+    and without, the first one followed by a jump over 100 m (an ego that turns invalid at the end of a WOMD log
+    jumps to (0, 0): its last valid position is dropped). `fallback` (the logged path) where that leaves fewer
+    than 2 points or a non-finite one."""
+    pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    step = np.hypot(*(pts[1:] - pts[:-1]).T)
+    jump = np.flatnonzero(step > TRAJECTORY_JUMP_M)
+    cut = pts[: jump[0]] if len(jump) else pts
+    return cut if len(cut) >= 2 and np.isfinite(cut).all() else np.asarray(fallback, dtype=np.float64)
 
 
 class MetaDriveRoute:
@@ -123,22 +154,55 @@ class MetaDriveRoute:
 _CLASS_UP_TO = np.array([v[0] for v in VEHICLE_CLASSES])
 _CLASS_LENGTH = np.array([v[1] for v in VEHICLE_CLASSES])
 _CLASS_WIDTH = np.array([v[2] for v in VEHICLE_CLASSES])
+_CLASS_HEIGHT = np.array([v[3] for v in VEHICLE_CLASSES])
+_CLASS_SEEN = (0.5 * _CLASS_HEIGHT <= LIDAR_HEIGHT_M) & (LIDAR_HEIGHT_M <= 1.5 * _CLASS_HEIGHT)
 _SIGN_A = np.array([-1.0, 1.0, 1.0, -1.0])[None, :, None]  # corner k = centre + s_a a / 2 + s_b b / 2, with
 _SIGN_B = np.array([-1.0, -1.0, 1.0, 1.0])[None, :, None]  # a = c1 - c0 and b = c2 - c1 (consecutive corners)
 
 
-def _resized(c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Vehicle boxes (n, 4, 2) at their MetaDrive class's size about their centres: corners, centres, radii."""
+def _scaled(c: np.ndarray, new_len: np.ndarray, new_wid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes (n, 4, 2) resized about their centres to `new_len` x `new_wid` (the longer side takes the length):
+    corners, centres, circumradii."""
     centre = 0.5 * (c[:, 0] + c[:, 2])
     a, b = c[:, 1] - c[:, 0], c[:, 2] - c[:, 1]
     la, lb = np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]), np.sqrt(b[:, 0] * b[:, 0] + b[:, 1] * b[:, 1])
     a_long = la >= lb
-    cls = np.searchsorted(_CLASS_UP_TO, np.where(a_long, la, lb), side="left")
-    new_len, new_wid = _CLASS_LENGTH[cls], _CLASS_WIDTH[cls]
     half_a = a * (0.5 * np.where(a_long, new_len, new_wid) / np.maximum(la, 1e-9))[:, None]
     half_b = b * (0.5 * np.where(a_long, new_wid, new_len) / np.maximum(lb, 1e-9))[:, None]
     corners = centre[:, None, :] + _SIGN_A * half_a[:, None, :] + _SIGN_B * half_b[:, None, :]
     return corners, centre, 0.5 * np.sqrt(new_len * new_len + new_wid * new_wid)
+
+
+def _vehicle_class(c: np.ndarray) -> np.ndarray:
+    """Index into VEHICLE_CLASSES of each box (n, 4, 2) by its longer side."""
+    a, b = c[:, 1] - c[:, 0], c[:, 2] - c[:, 1]
+    length = np.sqrt(np.maximum(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1], b[:, 0] * b[:, 0] + b[:, 1] * b[:, 1]))
+    return np.searchsorted(_CLASS_UP_TO, length, side="left")
+
+
+def _resized(c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vehicle boxes (n, 4, 2) at their MetaDrive class's size about their centres: corners, centres, radii."""
+    cls = _vehicle_class(c)
+    return _scaled(c, _CLASS_LENGTH[cls], _CLASS_WIDTH[cls])
+
+
+def metadrive_bodies(object_types: Sequence[ObjectType]) -> np.ndarray:
+    """The body code (BODY_*) of each track, in the order given (`LoggedObjects` rows: the non-ego tracks)."""
+    code = {ObjectType.VEHICLE: BODY_VEHICLE, ObjectType.PEDESTRIAN: BODY_PEDESTRIAN, ObjectType.CYCLIST: BODY_CYCLIST}
+    return np.array([code.get(t, BODY_LOGGED) for t in object_types], dtype=np.int64)
+
+
+def circle_ranges(x: float, y: float, directions: np.ndarray, centres: np.ndarray, radius_m: float,
+                  range_m: float) -> np.ndarray:
+    """Distance along each beam (`directions` (B, 2) unit vectors) from (x, y) to the nearest of the circles,
+    `range_m` where none is met; a circle around the origin is not seen from inside (as Bullet's ray test)."""
+    rel = centres - (x, y)
+    proj = directions @ rel.T  # (B, n)
+    perp2 = (rel * rel).sum(axis=1)[None, :] - proj * proj
+    inside = radius_m * radius_m - perp2
+    t = proj - np.sqrt(np.maximum(inside, 0.0))
+    hit = (inside >= 0.0) & (t >= 0.0)
+    return np.minimum(np.where(hit, t, range_m).min(axis=1, initial=range_m), range_m)
 
 
 def metadrive_vehicle_boxes(corners: np.ndarray, kind: np.ndarray) -> np.ndarray:
@@ -157,7 +221,7 @@ class MetaDriveObservation:
 
     def __init__(self, route_xy: np.ndarray, line_segments: np.ndarray, max_lateral_dist_m: float = 4.0,
                  lidar: RangeSensorConfig | None = None, side_detector: RangeSensorConfig | None = None,
-                 metadrive_vehicle_sizes: bool = True) -> None:
+                 metadrive_vehicle_sizes: bool = True, object_types: Sequence[ObjectType] | None = None) -> None:
         self.route = MetaDriveRoute(route_xy)
         self.checkpoints = self.route.checkpoints()
         self.max_lateral_dist_m = float(max_lateral_dist_m)
@@ -166,11 +230,16 @@ class MetaDriveObservation:
         self.metadrive_vehicle_sizes = metadrive_vehicle_sizes
         self._empty_lidar = np.ones(self.lidar.config.num_beams)
         self._lidar_range_m = self.lidar.config.range_m
+        angles = self.lidar.config.beam_angles_rad
+        self._beam_cos, self._beam_sin = np.cos(angles), np.sin(angles)
+        self.bodies = None if object_types is None else metadrive_bodies(object_types)
+        """Per `LoggedObjects` row, the body MetaDrive gives it (BODY_*); None: from the frame's kind only."""
 
     def observe(self, x: float, y: float, heading: float, speed_mps: float, steering: float,
                 last_action: tuple[float, float], prev_heading: float, corners: np.ndarray,
-                kind: np.ndarray) -> np.ndarray:
-        """The (161,) float32 observation at the ego pose, as `LidarStateObservation.observe` orders it."""
+                kind: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """The (161,) float32 observation at the ego pose, as `LidarStateObservation.observe` orders it.
+        `rows`: each box's `LoggedObjects` row (`ObjectFrame.rows`), for the bodies of pedestrians and cyclists."""
         obs = np.empty(OBS_DIM)
         # MetaDrive's SideDetector starts at 90 degrees (ray 0 points left), counter-clockwise
         obs[SIDE] = self.side.scan(x, y, heading + 0.5 * math.pi) / self.side.config.range_m
@@ -185,25 +254,48 @@ class MetaDriveObservation:
         obs[17] = math.acos(min(max(math.cos(heading - prev_heading), 0.0), 1.0)) / YAW_DT_S
         obs[18] = (lat_m * 2.0 / MAX_LANE_WIDTH_M + 1.0) / 2.0
         self._navigation(obs, x, y, heading, long_m, lat_m)
-        obs[LIDAR] = self._lidar(x, y, heading, corners, kind)
+        obs[LIDAR] = self._lidar(x, y, heading, corners, kind, rows)
         np.clip(obs, 0.0, 1.0, out=obs)
         return obs.astype(np.float32)
 
-    def _lidar(self, x: float, y: float, heading: float, corners: np.ndarray, kind: np.ndarray) -> np.ndarray:
-        """Lidar distances / range against the boxes, vehicles at their MetaDrive size (the lidar culls by the
-        circles passed: a resized vehicle's circle is its class's, known without recomputing it)."""
+    def _lidar(self, x: float, y: float, heading: float, corners: np.ndarray, kind: np.ndarray,
+               rows: np.ndarray | None) -> np.ndarray:
+        """Lidar distances / range against the bodies MetaDrive gives the objects: vehicles at their class's size
+        (XL ones passed under), cyclists 1.75 x 0.4 m boxes, pedestrians 0.35 m circles, the rest as logged."""
         c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
         if len(c) == 0:
             return self._empty_lidar
+        if not self.metadrive_vehicle_sizes:
+            return self.lidar.scan(x, y, heading, c) / self._lidar_range_m
+        if rows is not None and self.bodies is not None:
+            body = self.bodies[rows]
+        else:
+            body = np.where(np.asarray(kind) == KIND_VEHICLE, BODY_VEHICLE, BODY_LOGGED)
         centre = 0.5 * (c[:, 0] + c[:, 2])
         d = c[:, 0] - centre
         radius = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-        if self.metadrive_vehicle_sizes:
-            veh = np.asarray(kind) == KIND_VEHICLE
-            if veh.any():
-                c = c.copy()
-                c[veh], centre[veh], radius[veh] = _resized(c[veh])
-        return self.lidar.scan(x, y, heading, c, (centre, radius)) / self._lidar_range_m
+        keep = body != BODY_PEDESTRIAN
+        veh = np.flatnonzero(body == BODY_VEHICLE)
+        if len(veh):
+            c = c.copy()
+            cls = _vehicle_class(c[veh])
+            c[veh], centre[veh], radius[veh] = _scaled(c[veh], _CLASS_LENGTH[cls], _CLASS_WIDTH[cls])
+            keep[veh] = _CLASS_SEEN[cls]
+        cyc = np.flatnonzero(body == BODY_CYCLIST)
+        if len(cyc):
+            c = c.copy() if not len(veh) else c
+            n = len(cyc)
+            c[cyc], centre[cyc], radius[cyc] = _scaled(c[cyc], np.full(n, CYCLIST_SIZE_M[0]), np.full(n, CYCLIST_SIZE_M[1]))
+        if keep.all():
+            out = self.lidar.scan(x, y, heading, c, (centre, radius))
+        else:
+            out = self.lidar.scan(x, y, heading, c[keep], (centre[keep], radius[keep]))
+        ped = np.flatnonzero(body == BODY_PEDESTRIAN)
+        if len(ped):
+            ch, sh = math.cos(heading), math.sin(heading)
+            dirs = np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
+            out = np.minimum(out, circle_ranges(x, y, dirs, centre[ped], PEDESTRIAN_RADIUS_M, self._lidar_range_m))
+        return out / self._lidar_range_m
 
     def _navigation(self, obs: np.ndarray, x: float, y: float, heading: float, long_m: float, lat_m: float) -> None:
         """`TrajectoryNavigation.update_localization`: 9 checkpoints (both slots the forward projection), lateral,

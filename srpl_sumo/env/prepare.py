@@ -20,7 +20,7 @@ from ..sim.sensors import SideDetector
 from ..sim.traffic import LoggedObjects, ReactivePlan, reactive_plans
 from .config import DrivingConfig
 from .lines import ContinuousLines, continuous_line_segments
-from .metadrive_obs import MetaDriveObservation
+from .metadrive_obs import MetaDriveObservation, metadrive_trajectory
 from .reference import ReferencePath
 
 if TYPE_CHECKING:  # the network stage is imported only when a scenario is converted
@@ -98,8 +98,9 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
     lines = continuous_line_segments(scenario)
     md_obs = None
     if config.observation == "metadrive":  # the side detector sees the same lines the metadrive rules test
-        md_obs = MetaDriveObservation(log[:, :2], lines, config.metadrive.max_lateral_dist_m, config.lidar,
-                                      config.side_detector)
+        md_obs = MetaDriveObservation(metadrive_trajectory(ego.xy[first:], log[:, :2]), lines,
+                                      config.metadrive.max_lateral_dist_m, config.lidar, config.side_detector,
+                                      object_types=[t.object_type for t in scenario.tracks if t.id != scenario.ego_id])
     return PreparedScenario(
         scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
         reference=reference_path(log), ego_params=config.ego.sized(ego.mean_length_m(), ego.mean_width_m()),

@@ -65,6 +65,9 @@ class ObjectFrame:
     """(N,) int: KIND_VEHICLE / KIND_HUMAN / KIND_OBJECT."""
     speed_mps: np.ndarray
     """(N,) speed (logged for replayed objects, SUMO's for reactive ones)."""
+    rows: np.ndarray | None = None
+    """(N,) int: each box's row in `LoggedObjects` (its track), or None where not known. The metadrive
+    observation reads it to give each object the body MetaDrive gives its class (`env.metadrive_obs`)."""
 
 
 class LoggedObjects:
@@ -107,9 +110,9 @@ class LoggedObjects:
     def frame(self, step: int, rows: np.ndarray) -> ObjectFrame:
         """The replayed objects among `rows` that are valid at `step` (none after the log ends)."""
         if step >= self.num_steps or len(rows) == 0:
-            return ObjectFrame(np.zeros((0, 4, 2)), np.zeros(0, np.int64), np.zeros(0))
+            return ObjectFrame(np.zeros((0, 4, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64))
         rows = rows[self.valid[rows, step]]
-        return ObjectFrame(self.corners[rows, step], self.kind[rows], self.speed[rows, step])
+        return ObjectFrame(self.corners[rows, step], self.kind[rows], self.speed[rows, step], rows)
 
 
 def _forward_fill(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -355,7 +358,8 @@ class BackgroundTraffic:
         corners = box_corners(cx, cy, heading, length, self.objects.mean_width_m[rows])
         return ObjectFrame(np.concatenate([replay.corners, corners]),
                            np.concatenate([replay.kind, self.objects.kind[rows]]),
-                           np.concatenate([replay.speed_mps, values[:, 3]]))
+                           np.concatenate([replay.speed_mps, values[:, 3]]),
+                           None if replay.rows is None else np.concatenate([replay.rows, rows]))
 
     @property
     def num_active(self) -> int:

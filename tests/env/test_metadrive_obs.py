@@ -11,10 +11,10 @@ from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 from srpl_sumo.env import ScenarioDrivingEnv
 from srpl_sumo.env.config import task_config
-from srpl_sumo.env.metadrive_obs import LIDAR, MetaDriveObservation, MetaDriveRoute
+from srpl_sumo.env.metadrive_obs import LIDAR, MetaDriveObservation, MetaDriveRoute, metadrive_trajectory
 from srpl_sumo.scenario.model import MapData, ObjectType, Polyline
 from srpl_sumo.sim.geometry import box_corners
-from srpl_sumo.sim.traffic import KIND_OBJECT, KIND_VEHICLE
+from srpl_sumo.sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
 
 STRAIGHT = np.stack([np.linspace(0.0, 100.0, 201), np.zeros(201)], axis=1)  # logged path along +x, 0.5 m apart
 NO_BOXES = (np.zeros((0, 4, 2)), np.zeros(0, np.int64))
@@ -58,12 +58,42 @@ def test_lidar_box_ahead_and_vehicle_resized_to_its_metadrive_class():
     o = _observe(obs, x=0.0, boxes=(cone, np.array([KIND_OBJECT])))
     assert o[LIDAR][0] == pytest.approx(10.0 / 50, abs=1e-6)
     assert o[LIDAR][60] == pytest.approx(1.0)  # behind: nothing
-    # a 12 m bus 20 m to the left: MetaDrive replays it as an XL vehicle (5.74 x 2.3 m), so ray 30 meets its
-    # near side at 20 - 1.15 m, not 20 - 1.25 m as the logged 2.5 m width would give
+    # a 6.2 m truck 20 m to the left: MetaDrive replays it as an L vehicle (4.87 x 2.046 m), so ray 30 meets its
+    # near side at 20 - 1.023 m, not 20 - 1.25 m as the logged 2.5 m width would give
+    truck = box_corners(np.array([0.0]), np.array([20.0]), np.array([0.0]), 6.2, 2.5)
+    o = _observe(obs, x=0.0, boxes=(truck, np.array([KIND_VEHICLE])))
+    assert o[LIDAR][30] == pytest.approx((20.0 - 1.023) / 50, abs=1e-6)
+    assert o[LIDAR][3] == pytest.approx(1.0)  # 9 deg left: the logged 6.2 m truck would reach it, the 4.87 m one not
+    # a 12 m bus is an XL vehicle, whose chassis box (1.4 to 4.2 m above the ground) the 1.2 m high rays pass under
     bus = box_corners(np.array([0.0]), np.array([20.0]), np.array([0.0]), 12.0, 2.5)
-    o = _observe(obs, x=0.0, boxes=(bus, np.array([KIND_VEHICLE])))
-    assert o[LIDAR][30] == pytest.approx((20.0 - 1.15) / 50, abs=1e-6)
-    assert o[LIDAR][3] == pytest.approx(1.0)  # 9 deg left: the logged 12 m bus would reach it, the 5.74 m one not
+    assert _observe(obs, x=0.0, boxes=(bus, np.array([KIND_VEHICLE])))[LIDAR].min() == 1.0
+
+
+def test_lidar_pedestrians_are_cylinders_and_cyclists_fixed_boxes():
+    # through rows: a pedestrian (logged 1 x 1 m) 5 m ahead is a 0.35 m circle; a cyclist (logged 2.2 x 0.9 m)
+    # 10 m to the left, heading along +x, is a 1.75 x 0.4 m box; the same boxes without rows keep their logged size
+    types = [ObjectType.PEDESTRIAN, ObjectType.CYCLIST, ObjectType.OTHER]
+    obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)), object_types=types)
+    boxes = box_corners(np.array([5.0, 0.0, -10.0]), np.array([0.0, 10.0, 0.0]), np.zeros(3),
+                        np.array([1.0, 2.2, 1.0]), np.array([1.0, 0.9, 1.0]))
+    kind = np.array([KIND_HUMAN, KIND_HUMAN, KIND_OBJECT])
+    o = obs.observe(0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, boxes, kind, np.array([0, 1, 2]))[LIDAR]
+    assert o[0] == pytest.approx((5.0 - 0.35) / 50, abs=1e-6)
+    off = 5.0 * math.sin(math.radians(3))  # ray 1 passes 0.26 m from the centre: it meets the circle
+    assert o[1] == pytest.approx((5.0 * math.cos(math.radians(3)) - math.sqrt(0.35**2 - off**2)) / 50, abs=1e-6)
+    assert o[2] == 1.0  # ray 2 passes 0.52 m from the centre: past the cylinder, though it meets the logged box
+    assert o[30] == pytest.approx((10.0 - 0.2) / 50, abs=1e-6)
+    assert o[60] == pytest.approx((10.0 - 0.5) / 50, abs=1e-6)  # the other object keeps its logged box
+    logged = obs.observe(0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, boxes, kind)[LIDAR]
+    assert logged[0] == pytest.approx(4.5 / 50, abs=1e-6) and logged[30] == pytest.approx(9.55 / 50, abs=1e-6)
+    assert logged[2] < 1.0
+
+
+def test_metadrive_trajectory_drops_the_point_before_the_jump():
+    xy = np.array([[1000.0, 0.0], [1001.0, 0.0], [1002.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(metadrive_trajectory(xy, xy[:3]), xy[:2])
+    np.testing.assert_array_equal(metadrive_trajectory(xy[:3], xy[:3]), xy[:3])
+    np.testing.assert_array_equal(metadrive_trajectory(np.array([[5.0, 0.0], [900.0, 0.0]]), xy[:3]), xy[:3])
 
 
 def test_navigation_on_a_straight_logged_path():
@@ -174,11 +204,17 @@ def test_paper_observation_is_bit_identical_to_main(tmp_path):
 
 
 @pytest.mark.parametrize("folder", ["womd_scenarionet", "nuscenes_scenarionet"])
-def test_fast_observation_equals_the_first_version_along_real_drives(shared_scenarios, tmp_path, folder):
-    # the rewrite for speed (culling before resizing, circles passed on) must not move a value: compared with
-    # the module as first written (tests/env/metadrive_obs_reference.py) at every step of a random and a
-    # logged drive of each scene of the folder
+def test_fast_observation_equals_the_first_version_along_real_drives(shared_scenarios, tmp_path, folder,
+                                                                    monkeypatch):
+    # the rewrite for speed (vehicles resized in one pass, circles passed on) must not move a value: compared
+    # with the module as first written (tests/env/metadrive_obs_reference.py) at every step of a random and a
+    # logged drive of each scene of the folder, with what the second round changed on purpose switched off
+    # (per-class bodies: no rows passed; XL vehicles seen)
     from env.metadrive_obs_reference import ReferenceObservation
+
+    from srpl_sumo.env import metadrive_obs
+
+    monkeypatch.setattr(metadrive_obs, "_CLASS_SEEN", np.ones(4, bool))
 
     from srpl_sumo.scenario import find_scenario_files
 
@@ -200,7 +236,7 @@ def test_fast_observation_equals_the_first_version_along_real_drives(shared_scen
                 if term or trunc:
                     break
             for a in calls:
-                np.testing.assert_allclose(type(fast).observe(fast, *a), ref.observe(*a), atol=1e-6, rtol=0)
+                np.testing.assert_allclose(type(fast).observe(fast, *a[:9]), ref.observe(*a[:9]), atol=1e-6, rtol=0)
             compared += len(calls)
         env.close()
     assert compared >= 100
