@@ -71,16 +71,22 @@ def stage_scenes(paths: list[str], tmp: Path, limit: int | None) -> list[tuple[s
     from srpl_sumo.utils.io import atomic_write_bytes
 
     out: list[tuple[str, Path]] = []
-    for f in find_scenario_files(paths)[:limit]:
-        folder = tmp / f"scene_{len(out):03d}"
+    for i, f in enumerate(find_scenario_files(paths)[:limit]):
+        folder = tmp / f"scene_{i:03d}"
         folder.mkdir()
         try:
+            scenario = load(f)
+            first = int(np.flatnonzero(scenario.ego.valid)[0]) if scenario.ego.valid.any() else -1
+            if first != 0:  # MetaDrive starts every scene at step 0, its replayed ego then at an invalid pose
+                print(f"{f}: tracks[{scenario.ego_id}].state.valid: ego enters at step {first}, not compared",
+                      file=sys.stderr)
+                continue
             if f.name.startswith("sd_") and f.suffix == ".pkl":  # ScenarioNet already: MetaDrive reads it as it is
                 target = folder / f.name
                 target.symlink_to(f.resolve())
                 metadata = restricted_load(f)["metadata"]
             else:
-                scenario = metadrive_kinds(load(f))
+                scenario = metadrive_kinds(scenario)
                 target = folder / scenarionet_file_name(scenario)
                 write_scenarionet(scenario, target)
                 metadata = scenario_to_dict(scenario)["metadata"]

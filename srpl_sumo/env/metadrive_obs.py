@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
 
-from ..scenario.model import ObjectType
+from ..scenario.model import ObjectType, Track
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
 from ..sim.traffic import KIND_VEHICLE
 
@@ -53,9 +54,6 @@ PEDESTRIAN_RADIUS_M = 0.35
 (`component/traffic_participants/pedestrian.py`)."""
 CYCLIST_SIZE_M = (1.75, 0.4)
 """`Cyclist.DEFAULT_LENGTH`, `DEFAULT_WIDTH`: a replayed cyclist's box whatever its logged size."""
-BODY_VEHICLE, BODY_PEDESTRIAN, BODY_CYCLIST, BODY_LOGGED = 0, 1, 2, 3
-"""The body each track gets (`metadrive_bodies`): MetaDrive's vehicle class, cylinder, cyclist box, or the logged box
-(cones, barriers and other objects: the data model keeps no finer type than `ObjectType.OTHER`)."""
 
 
 SIMPLIFY_M = 0.05
@@ -186,10 +184,38 @@ def _resized(c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return _scaled(c, _CLASS_LENGTH[cls], _CLASS_WIDTH[cls])
 
 
-def metadrive_bodies(object_types: Sequence[ObjectType]) -> np.ndarray:
-    """The body code (BODY_*) of each track, in the order given (`LoggedObjects` rows: the non-ego tracks)."""
-    code = {ObjectType.VEHICLE: BODY_VEHICLE, ObjectType.PEDESTRIAN: BODY_PEDESTRIAN, ObjectType.CYCLIST: BODY_CYCLIST}
-    return np.array([code.get(t, BODY_LOGGED) for t in object_types], dtype=np.int64)
+@dataclass(frozen=True)
+class MetaDriveBodies:
+    """Per track (a `LoggedObjects` row): the footprint MetaDrive's lidar meets. A vehicle's class is fixed when
+    MetaDrive spawns it (`spawn_vehicle`: the logged length at that step), so it is computed once here."""
+
+    resize: np.ndarray
+    """(K,) bool: the box is resized about its centre to `length_m` x `width_m` (vehicles, cyclists)."""
+    length_m: np.ndarray
+    width_m: np.ndarray
+    pedestrian: np.ndarray
+    """(K,) bool: a `PEDESTRIAN_RADIUS_M` cylinder instead of the box."""
+    seen: np.ndarray
+    """(K,) bool: False where MetaDrive's rays pass under the body (XL vehicles)."""
+
+
+def metadrive_bodies(tracks: Sequence[Track]) -> MetaDriveBodies:
+    """The bodies of `tracks`, in the order given (`LoggedObjects` rows: the non-ego tracks in scenario order);
+    cones, barriers and other objects keep their logged box (the data model has no finer type than OTHER)."""
+    k = len(tracks)
+    resize, pedestrian, seen = np.zeros(k, bool), np.zeros(k, bool), np.ones(k, bool)
+    length, width = np.zeros(k), np.zeros(k)
+    for i, t in enumerate(tracks):  # once per scenario
+        if t.object_type is ObjectType.VEHICLE:
+            valid = np.flatnonzero(t.valid)
+            logged = float(np.nan_to_num(t.length[valid[0]])) if len(valid) else 0.0
+            cls = int(np.searchsorted(_CLASS_UP_TO, logged, side="left"))
+            resize[i], length[i], width[i], seen[i] = True, _CLASS_LENGTH[cls], _CLASS_WIDTH[cls], _CLASS_SEEN[cls]
+        elif t.object_type is ObjectType.CYCLIST:
+            resize[i], (length[i], width[i]) = True, CYCLIST_SIZE_M
+        elif t.object_type is ObjectType.PEDESTRIAN:
+            pedestrian[i] = True
+    return MetaDriveBodies(resize, length, width, pedestrian, seen)
 
 
 def circle_ranges(x: float, y: float, directions: np.ndarray, centres: np.ndarray, radius_m: float,
@@ -221,7 +247,7 @@ class MetaDriveObservation:
 
     def __init__(self, route_xy: np.ndarray, line_segments: np.ndarray, max_lateral_dist_m: float = 4.0,
                  lidar: RangeSensorConfig | None = None, side_detector: RangeSensorConfig | None = None,
-                 metadrive_vehicle_sizes: bool = True, object_types: Sequence[ObjectType] | None = None) -> None:
+                 metadrive_vehicle_sizes: bool = True, tracks: Sequence[Track] | None = None) -> None:
         self.route = MetaDriveRoute(route_xy)
         self.checkpoints = self.route.checkpoints()
         self.max_lateral_dist_m = float(max_lateral_dist_m)
@@ -232,8 +258,8 @@ class MetaDriveObservation:
         self._lidar_range_m = self.lidar.config.range_m
         angles = self.lidar.config.beam_angles_rad
         self._beam_cos, self._beam_sin = np.cos(angles), np.sin(angles)
-        self.bodies = None if object_types is None else metadrive_bodies(object_types)
-        """Per `LoggedObjects` row, the body MetaDrive gives it (BODY_*); None: from the frame's kind only."""
+        self.bodies = None if tracks is None else metadrive_bodies(tracks)
+        """Per `LoggedObjects` row, the body MetaDrive gives it; None: vehicles by the frame's kind only."""
 
     def observe(self, x: float, y: float, heading: float, speed_mps: float, steering: float,
                 last_action: tuple[float, float], prev_heading: float, corners: np.ndarray,
@@ -261,37 +287,39 @@ class MetaDriveObservation:
     def _lidar(self, x: float, y: float, heading: float, corners: np.ndarray, kind: np.ndarray,
                rows: np.ndarray | None) -> np.ndarray:
         """Lidar distances / range against the bodies MetaDrive gives the objects: vehicles at their class's size
-        (XL ones passed under), cyclists 1.75 x 0.4 m boxes, pedestrians 0.35 m circles, the rest as logged."""
+        (XL ones passed under), cyclists 1.75 x 0.4 m boxes, pedestrians 0.35 m circles, the rest as logged.
+        Without `rows` (or tracks) only vehicles, by the frame's kind and each box's length."""
         c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
         if len(c) == 0:
             return self._empty_lidar
         if not self.metadrive_vehicle_sizes:
             return self.lidar.scan(x, y, heading, c) / self._lidar_range_m
-        if rows is not None and self.bodies is not None:
-            body = self.bodies[rows]
-        else:
-            body = np.where(np.asarray(kind) == KIND_VEHICLE, BODY_VEHICLE, BODY_LOGGED)
         centre = 0.5 * (c[:, 0] + c[:, 2])
         d = c[:, 0] - centre
         radius = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-        keep = body != BODY_PEDESTRIAN
-        veh = np.flatnonzero(body == BODY_VEHICLE)
-        if len(veh):
+        ped = None
+        if rows is not None and self.bodies is not None:
+            bodies = self.bodies
+            idx = np.flatnonzero(bodies.resize[rows])
+            new_len, new_wid = bodies.length_m[rows[idx]], bodies.width_m[rows[idx]]
+            keep = bodies.seen[rows]
+            if bodies.pedestrian.any():
+                ped = bodies.pedestrian[rows]
+                keep = keep & ~ped
+        else:
+            idx = np.flatnonzero(np.asarray(kind) == KIND_VEHICLE)
+            cls = _vehicle_class(c[idx])
+            new_len, new_wid = _CLASS_LENGTH[cls], _CLASS_WIDTH[cls]
+            keep = np.ones(len(c), bool)
+            keep[idx] = _CLASS_SEEN[cls]
+        if len(idx):
             c = c.copy()
-            cls = _vehicle_class(c[veh])
-            c[veh], centre[veh], radius[veh] = _scaled(c[veh], _CLASS_LENGTH[cls], _CLASS_WIDTH[cls])
-            keep[veh] = _CLASS_SEEN[cls]
-        cyc = np.flatnonzero(body == BODY_CYCLIST)
-        if len(cyc):
-            c = c.copy() if not len(veh) else c
-            n = len(cyc)
-            c[cyc], centre[cyc], radius[cyc] = _scaled(c[cyc], np.full(n, CYCLIST_SIZE_M[0]), np.full(n, CYCLIST_SIZE_M[1]))
+            c[idx], centre[idx], radius[idx] = _scaled(c[idx], new_len, new_wid)
         if keep.all():
             out = self.lidar.scan(x, y, heading, c, (centre, radius))
         else:
             out = self.lidar.scan(x, y, heading, c[keep], (centre[keep], radius[keep]))
-        ped = np.flatnonzero(body == BODY_PEDESTRIAN)
-        if len(ped):
+        if ped is not None and ped.any():
             ch, sh = math.cos(heading), math.sin(heading)
             dirs = np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
             out = np.minimum(out, circle_ranges(x, y, dirs, centre[ped], PEDESTRIAN_RADIUS_M, self._lidar_range_m))

@@ -72,8 +72,9 @@ def test_lidar_box_ahead_and_vehicle_resized_to_its_metadrive_class():
 def test_lidar_pedestrians_are_cylinders_and_cyclists_fixed_boxes():
     # through rows: a pedestrian (logged 1 x 1 m) 5 m ahead is a 0.35 m circle; a cyclist (logged 2.2 x 0.9 m)
     # 10 m to the left, heading along +x, is a 1.75 x 0.4 m box; the same boxes without rows keep their logged size
-    types = [ObjectType.PEDESTRIAN, ObjectType.CYCLIST, ObjectType.OTHER]
-    obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)), object_types=types)
+    tracks = [track(kind.value, np.zeros(3), 0.0, 0.0, kind=kind)
+              for kind in (ObjectType.PEDESTRIAN, ObjectType.CYCLIST, ObjectType.OTHER)]
+    obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)), tracks=tracks)
     boxes = box_corners(np.array([5.0, 0.0, -10.0]), np.array([0.0, 10.0, 0.0]), np.zeros(3),
                         np.array([1.0, 2.2, 1.0]), np.array([1.0, 0.9, 1.0]))
     kind = np.array([KIND_HUMAN, KIND_HUMAN, KIND_OBJECT])
