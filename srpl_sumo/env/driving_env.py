@@ -388,7 +388,7 @@ class ScenarioDrivingEnv(gym.Env):
             ep = self.ep
             return prep.metadrive_observation.observe(s.x, s.y, s.heading, s.speed_mps, ep.steering_cmd,
                                                       ep.last_action, ep.prev_heading, frame.corners, frame.kind,
-                                                      frame.rows)
+                                                      frame.rows, None if self._use_sumo else prep.first_step + ep.t)
         if heading_error is None:
             heading_error = _wrap(s.heading - self.ep.ref_heading)
         obs = np.empty(cfg.obs_dim)

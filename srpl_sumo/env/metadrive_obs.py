@@ -13,6 +13,7 @@ have the size of MetaDrive's vehicle class for their logged length.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -118,7 +119,9 @@ class MetaDriveRoute:
         self.heading = np.arctan2(d[:, 1], d[:, 0])
         self.acc = np.cumsum(self.seg_len)  # accumulated length at each segment's end
         self.length_m = float(self.acc[-1])
-        self._acc_slack = self.acc + 0.1
+        self._acc_list, self.heading_list = self.acc.tolist(), self.heading.tolist()
+        self._acc_slack = (self.acc + 0.1).tolist()  # plain lists: bisect beats numpy on one value
+        self._last = len(self.acc) - 1
 
     def local_coordinates(self, x: float, y: float) -> tuple[float, float]:
         """(longitudinal, lateral) on the segment nearest the point (whole path, first of ties), unclamped."""
@@ -131,12 +134,11 @@ class MetaDriveRoute:
 
     def heading_at(self, long_m: float) -> float:
         """`InterpolatingLine.get_heading_theta`: the first segment whose end lies beyond `long_m`, else the last."""
-        k = min(int(np.searchsorted(self.acc, long_m, side="right")), len(self.acc) - 1)
-        return float(self.heading[k])
+        return self.heading_list[min(bisect.bisect_right(self._acc_list, long_m), self._last)]
 
     def segment_at(self, long_m: float) -> int:
         """`InterpolatingLine.segment`: the first segment with accumulated length + 0.1 >= `long_m`, else the last."""
-        return min(int(np.searchsorted(self._acc_slack, long_m, side="left")), len(self.acc) - 1)
+        return min(bisect.bisect_left(self._acc_slack, long_m), self._last)
 
     def position(self, long_m: float) -> np.ndarray:
         """`InterpolatingLine.get_point` on the centre line (extrapolates a little past a segment's end)."""
@@ -247,7 +249,8 @@ class MetaDriveObservation:
 
     def __init__(self, route_xy: np.ndarray, line_segments: np.ndarray, max_lateral_dist_m: float = 4.0,
                  lidar: RangeSensorConfig | None = None, side_detector: RangeSensorConfig | None = None,
-                 metadrive_vehicle_sizes: bool = True, tracks: Sequence[Track] | None = None) -> None:
+                 metadrive_vehicle_sizes: bool = True, tracks: Sequence[Track] | None = None,
+                 logged_corners: np.ndarray | None = None) -> None:
         self.route = MetaDriveRoute(route_xy)
         self.checkpoints = self.route.checkpoints()
         self.max_lateral_dist_m = float(max_lateral_dist_m)
@@ -260,18 +263,27 @@ class MetaDriveObservation:
         self._beam_cos, self._beam_sin = np.cos(angles), np.sin(angles)
         self.bodies = None if tracks is None else metadrive_bodies(tracks)
         """Per `LoggedObjects` row, the body MetaDrive gives it; None: vehicles by the frame's kind only."""
+        self._logged_corners = logged_corners  # (K, T, 4, 2) `LoggedObjects.corners`, for the replay table
+        self._table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._keep = self._pedestrian = None
+        if self.bodies is not None and logged_corners is not None and metadrive_vehicle_sizes:
+            self._table = ()  # built on first use: a reactive-traffic env never needs it
+            self._keep = self.bodies.seen & ~self.bodies.pedestrian
+            self._pedestrian = self.bodies.pedestrian
 
     def observe(self, x: float, y: float, heading: float, speed_mps: float, steering: float,
                 last_action: tuple[float, float], prev_heading: float, corners: np.ndarray,
-                kind: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+                kind: np.ndarray, rows: np.ndarray | None = None, log_step: int | None = None) -> np.ndarray:
         """The (161,) float32 observation at the ego pose, as `LidarStateObservation.observe` orders it.
-        `rows`: each box's `LoggedObjects` row (`ObjectFrame.rows`), for the bodies of pedestrians and cyclists."""
+        `rows`: each box's `LoggedObjects` row (`ObjectFrame.rows`), for the bodies of pedestrians and cyclists.
+        `log_step`: the log step, given only when every box is the logged one of its row at that step (replayed
+        traffic): the bodies then come from a table built once per scenario (`replay_table`)."""
         obs = np.empty(OBS_DIM)
         # MetaDrive's SideDetector starts at 90 degrees (ray 0 points left), counter-clockwise
         obs[SIDE] = self.side.scan(x, y, heading + 0.5 * math.pi) / self.side.config.range_m
         route = self.route
         long_m, lat_m = route.local_coordinates(x, y)
-        seg_heading = float(route.heading[route.segment_at(long_m)])
+        seg_heading = route.heading_list[route.segment_at(long_m)]
         obs[12] = 0.5 + 0.5 * math.sin(seg_heading - heading)  # heading_diff: cos to the lane's right normal
         obs[13] = (speed_mps * 3.6 + 1.0) / (MAX_SPEED_KMH + 1.0)
         obs[14] = (steering / MAX_STEERING + 1.0) / 2.0
@@ -280,7 +292,10 @@ class MetaDriveObservation:
         obs[17] = math.acos(min(max(math.cos(heading - prev_heading), 0.0), 1.0)) / YAW_DT_S
         obs[18] = (lat_m * 2.0 / MAX_LANE_WIDTH_M + 1.0) / 2.0
         self._navigation(obs, x, y, heading, long_m, lat_m)
-        obs[LIDAR] = self._lidar(x, y, heading, corners, kind, rows)
+        if log_step is not None and rows is not None and self._table is not None:
+            obs[LIDAR] = self._lidar_replayed(x, y, heading, rows, log_step)
+        else:
+            obs[LIDAR] = self._lidar(x, y, heading, corners, kind, rows)
         np.clip(obs, 0.0, 1.0, out=obs)
         return obs.astype(np.float32)
 
@@ -323,6 +338,38 @@ class MetaDriveObservation:
             ch, sh = math.cos(heading), math.sin(heading)
             dirs = np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
             out = np.minimum(out, circle_ranges(x, y, dirs, centre[ped], PEDESTRIAN_RADIUS_M, self._lidar_range_m))
+        return out / self._lidar_range_m
+
+    def replay_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every logged box (K, T) at its MetaDrive body: corners (K, T, 4, 2), centres (K, T, 2), circumradii
+        (K, T), computed once (the replayed boxes are the logged ones: no per-step resizing)."""
+        if not self._table:
+            c = np.asarray(self._logged_corners, dtype=np.float64)
+            k, steps = c.shape[:2]
+            flat = c.reshape(-1, 4, 2).copy()
+            centre = 0.5 * (flat[:, 0] + flat[:, 2])
+            d = flat[:, 0] - centre
+            radius = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+            idx = np.flatnonzero(np.repeat(self.bodies.resize, steps))
+            track = idx // max(steps, 1)
+            flat[idx], centre[idx], radius[idx] = _scaled(flat[idx], self.bodies.length_m[track],
+                                                          self.bodies.width_m[track])
+            self._table = (flat.reshape(k, steps, 4, 2), centre.reshape(k, steps, 2), radius.reshape(k, steps))
+        return self._table
+
+    def _lidar_replayed(self, x: float, y: float, heading: float, rows: np.ndarray, log_step: int) -> np.ndarray:
+        """`_lidar` for replayed traffic: the bodies looked up in `replay_table` (same values, fewer operations)."""
+        if len(rows) == 0:
+            return self._empty_lidar
+        corners, centres, radii = self.replay_table()
+        keep = rows[self._keep[rows]]
+        out = self.lidar.scan(x, y, heading, corners[keep, log_step], (centres[keep, log_step], radii[keep, log_step]))
+        ped = rows[self._pedestrian[rows]]
+        if len(ped):
+            ch, sh = math.cos(heading), math.sin(heading)
+            dirs = np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
+            out = np.minimum(out, circle_ranges(x, y, dirs, centres[ped, log_step], PEDESTRIAN_RADIUS_M,
+                                                self._lidar_range_m))
         return out / self._lidar_range_m
 
     def _navigation(self, obs: np.ndarray, x: float, y: float, heading: float, long_m: float, lat_m: float) -> None:

@@ -100,7 +100,8 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
     if config.observation == "metadrive":  # the side detector sees the same lines the metadrive rules test
         md_obs = MetaDriveObservation(metadrive_trajectory(ego.xy[first:], log[:, :2]), lines,
                                       config.metadrive.max_lateral_dist_m, config.lidar, config.side_detector,
-                                      tracks=[t for t in scenario.tracks if t.id != scenario.ego_id])
+                                      tracks=[t for t in scenario.tracks if t.id != scenario.ego_id],
+                                      logged_corners=objects.corners)
     return PreparedScenario(
         scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
         reference=reference_path(log), ego_params=config.ego.sized(ego.mean_length_m(), ego.mean_width_m()),

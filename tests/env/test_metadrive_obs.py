@@ -241,3 +241,25 @@ def test_fast_observation_equals_the_first_version_along_real_drives(shared_scen
             compared += len(calls)
         env.close()
     assert compared >= 100
+
+
+def test_replay_table_gives_the_per_step_bodies_along_a_real_drive(shared_scenarios, tmp_path):
+    # replayed traffic: the bodies come from the per-scenario table (log_step given); they must equal the bodies
+    # computed from the frame's boxes at every step (nuScenes scene-0061: pedestrians, cyclists, a bus, cones)
+    scene = shared_scenarios / "nuscenes_scenarionet" / "sd_nuscenes_v1.0-mini_scene-0061.pkl"
+    env = ScenarioDrivingEnv(scenarios=[str(scene)], traffic="replay", cache_root=tmp_path,
+                             config=task_config("metadrive", ego_control="log_replay"))
+    env.reset(seed=0, options={"scenario_index": 0})
+    prep, md = env.prep, env.prep.metadrive_observation
+    assert md.bodies.pedestrian.any() and (~md.bodies.seen).any()  # the scene has pedestrians and an XL vehicle
+    hidden = 0
+    for t in range(1, 120):
+        _, _, term, trunc, _ = env.step(np.zeros(2))
+        s, frame = env.ego.state, env.traffic.frame(prep.first_step + t)
+        args = (s.x, s.y, s.heading, s.speed_mps, 0.0, (0.0, 0.0), s.heading, frame.corners, frame.kind, frame.rows)
+        np.testing.assert_allclose(md.observe(*args, prep.first_step + t), md.observe(*args), atol=1e-9, rtol=0)
+        hidden += int((~md.bodies.seen[frame.rows]).sum())
+        if term or trunc:
+            break
+    env.close()
+    assert hidden > 0
