@@ -41,15 +41,10 @@ MAX_SPEED_KMH = 80.0  # vehicle_config max_speed_km_h
 MAX_STEERING = 60.0  # BaseVehicle.MAX_STEERING: the normalised steering is divided by this (a MetaDrive quirk)
 YAW_DT_S = 0.1  # StateObservation.vehicle_state divides the heading change by 0.1
 MERGE_M = 1.0  # InterpolatingLine._get_properties joins points until they are more than 1 m apart
-VEHICLE_CLASSES = ((4.0, 4.3, 1.7, 1.7), (5.2, 4.6, 1.85, 1.37), (6.2, 4.87, 2.046, 1.85), (math.inf, 5.74, 2.3, 2.8))
-"""(logged length up to, length, width, height) of MetaDrive's S, M, L and XL vehicles
+VEHICLE_CLASSES = ((4.0, 4.3, 1.7), (5.2, 4.6, 1.85), (6.2, 4.87, 2.046), (math.inf, 5.74, 2.3))
+"""(logged length up to, length, width) of MetaDrive's S, M, L and XL vehicles
 (`manager/scenario_traffic_manager.py: get_vehicle_type`, `component/vehicle/vehicle_type.py`): replayed traffic
 vehicles take their class's size."""
-LIDAR_HEIGHT_M = 1.2
-"""`Lidar.DEFAULT_HEIGHT`: MetaDrive's lidar rays run level at this height. A vehicle's chassis box is placed
-from HEIGHT / 2 to 3 HEIGHT / 2 above the ground (`BaseVehicle.reset` puts the body at HEIGHT / 2,
-`_create_vehicle_chassis` lifts the box by another HEIGHT / 2), so an XL vehicle (2.8 m: 1.4 to 4.2 m) is
-never hit: rays pass under buses and trucks."""
 PEDESTRIAN_RADIUS_M = 0.35
 """`Pedestrian.RADIUS`: a replayed pedestrian is a 0.35 m cylinder whatever its logged box
 (`component/traffic_participants/pedestrian.py`)."""
@@ -154,8 +149,6 @@ class MetaDriveRoute:
 _CLASS_UP_TO = np.array([v[0] for v in VEHICLE_CLASSES])
 _CLASS_LENGTH = np.array([v[1] for v in VEHICLE_CLASSES])
 _CLASS_WIDTH = np.array([v[2] for v in VEHICLE_CLASSES])
-_CLASS_HEIGHT = np.array([v[3] for v in VEHICLE_CLASSES])
-_CLASS_SEEN = (0.5 * _CLASS_HEIGHT <= LIDAR_HEIGHT_M) & (LIDAR_HEIGHT_M <= 1.5 * _CLASS_HEIGHT)
 _SIGN_A = np.array([-1.0, 1.0, 1.0, -1.0])[None, :, None]  # corner k = centre + s_a a / 2 + s_b b / 2, with
 _SIGN_B = np.array([-1.0, -1.0, 1.0, 1.0])[None, :, None]  # a = c1 - c0 and b = c2 - c1 (consecutive corners)
 
@@ -197,27 +190,25 @@ class MetaDriveBodies:
     width_m: np.ndarray
     pedestrian: np.ndarray
     """(K,) bool: a `PEDESTRIAN_RADIUS_M` cylinder instead of the box."""
-    seen: np.ndarray
-    """(K,) bool: False where MetaDrive's rays pass under the body (XL vehicles)."""
 
 
 def metadrive_bodies(tracks: Sequence[Track]) -> MetaDriveBodies:
     """The bodies of `tracks`, in the order given (`LoggedObjects` rows: the non-ego tracks in scenario order);
     cones, barriers and other objects keep their logged box (the data model has no finer type than OTHER)."""
     k = len(tracks)
-    resize, pedestrian, seen = np.zeros(k, bool), np.zeros(k, bool), np.ones(k, bool)
+    resize, pedestrian = np.zeros(k, bool), np.zeros(k, bool)
     length, width = np.zeros(k), np.zeros(k)
     for i, t in enumerate(tracks):  # once per scenario
         if t.object_type is ObjectType.VEHICLE:
             valid = np.flatnonzero(t.valid)
             logged = float(np.nan_to_num(t.length[valid[0]])) if len(valid) else 0.0
             cls = int(np.searchsorted(_CLASS_UP_TO, logged, side="left"))
-            resize[i], length[i], width[i], seen[i] = True, _CLASS_LENGTH[cls], _CLASS_WIDTH[cls], _CLASS_SEEN[cls]
+            resize[i], length[i], width[i] = True, _CLASS_LENGTH[cls], _CLASS_WIDTH[cls]
         elif t.object_type is ObjectType.CYCLIST:
             resize[i], (length[i], width[i]) = True, CYCLIST_SIZE_M
         elif t.object_type is ObjectType.PEDESTRIAN:
             pedestrian[i] = True
-    return MetaDriveBodies(resize, length, width, pedestrian, seen)
+    return MetaDriveBodies(resize, length, width, pedestrian)
 
 
 def circle_ranges(x: float, y: float, directions: np.ndarray, centres: np.ndarray, radius_m: float,
@@ -268,7 +259,7 @@ class MetaDriveObservation:
         self._keep = self._pedestrian = None
         if self.bodies is not None and logged_corners is not None and metadrive_vehicle_sizes:
             self._table = ()  # built on first use: a reactive-traffic env never needs it
-            self._keep = self.bodies.seen & ~self.bodies.pedestrian
+            self._keep = ~self.bodies.pedestrian
             self._pedestrian = self.bodies.pedestrian
 
     def observe(self, x: float, y: float, heading: float, speed_mps: float, steering: float,
@@ -301,8 +292,8 @@ class MetaDriveObservation:
 
     def _lidar(self, x: float, y: float, heading: float, corners: np.ndarray, kind: np.ndarray,
                rows: np.ndarray | None) -> np.ndarray:
-        """Lidar distances / range against the bodies MetaDrive gives the objects: vehicles at their class's size
-        (XL ones passed under), cyclists 1.75 x 0.4 m boxes, pedestrians 0.35 m circles, the rest as logged.
+        """Lidar distances / range against the bodies MetaDrive gives the objects: vehicles at their class's size,
+        cyclists 1.75 x 0.4 m boxes, pedestrians 0.35 m circles, the rest as logged.
         Without `rows` (or tracks) only vehicles, by the frame's kind and each box's length."""
         c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
         if len(c) == 0:
@@ -317,22 +308,19 @@ class MetaDriveObservation:
             bodies = self.bodies
             idx = np.flatnonzero(bodies.resize[rows])
             new_len, new_wid = bodies.length_m[rows[idx]], bodies.width_m[rows[idx]]
-            keep = bodies.seen[rows]
             if bodies.pedestrian.any():
                 ped = bodies.pedestrian[rows]
-                keep = keep & ~ped
         else:
             idx = np.flatnonzero(np.asarray(kind) == KIND_VEHICLE)
             cls = _vehicle_class(c[idx])
             new_len, new_wid = _CLASS_LENGTH[cls], _CLASS_WIDTH[cls]
-            keep = np.ones(len(c), bool)
-            keep[idx] = _CLASS_SEEN[cls]
         if len(idx):
             c = c.copy()
             c[idx], centre[idx], radius[idx] = _scaled(c[idx], new_len, new_wid)
-        if keep.all():
+        if ped is None or not ped.any():
             out = self.lidar.scan(x, y, heading, c, (centre, radius))
         else:
+            keep = ~ped
             out = self.lidar.scan(x, y, heading, c[keep], (centre[keep], radius[keep]))
         if ped is not None and ped.any():
             ch, sh = math.cos(heading), math.sin(heading)

@@ -64,9 +64,11 @@ def test_lidar_box_ahead_and_vehicle_resized_to_its_metadrive_class():
     o = _observe(obs, x=0.0, boxes=(truck, np.array([KIND_VEHICLE])))
     assert o[LIDAR][30] == pytest.approx((20.0 - 1.023) / 50, abs=1e-6)
     assert o[LIDAR][3] == pytest.approx(1.0)  # 9 deg left: the logged 6.2 m truck would reach it, the 4.87 m one not
-    # a 12 m bus is an XL vehicle, whose chassis box (1.4 to 4.2 m above the ground) the 1.2 m high rays pass under
+    # a 12 m bus is an XL vehicle: 5.74 x 2.3 m to MetaDrive's lidar
     bus = box_corners(np.array([0.0]), np.array([20.0]), np.array([0.0]), 12.0, 2.5)
-    assert _observe(obs, x=0.0, boxes=(bus, np.array([KIND_VEHICLE])))[LIDAR].min() == 1.0
+    o = _observe(obs, x=0.0, boxes=(bus, np.array([KIND_VEHICLE])))
+    assert o[LIDAR][30] == pytest.approx((20.0 - 1.15) / 50, abs=1e-6)
+    assert o[LIDAR][3] == pytest.approx(1.0)
 
 
 def test_lidar_pedestrians_are_cylinders_and_cyclists_fixed_boxes():
@@ -205,17 +207,12 @@ def test_paper_observation_is_bit_identical_to_main(tmp_path):
 
 
 @pytest.mark.parametrize("folder", ["womd_scenarionet", "nuscenes_scenarionet"])
-def test_fast_observation_equals_the_first_version_along_real_drives(shared_scenarios, tmp_path, folder,
-                                                                    monkeypatch):
+def test_fast_observation_equals_the_first_version_along_real_drives(shared_scenarios, tmp_path, folder):
     # the rewrite for speed (vehicles resized in one pass, circles passed on) must not move a value: compared
     # with the module as first written (tests/env/metadrive_obs_reference.py) at every step of a random and a
     # logged drive of each scene of the folder, with what the second round changed on purpose switched off
-    # (per-class bodies: no rows passed; XL vehicles seen)
+    # (the pedestrians' and cyclists' bodies: no rows passed)
     from env.metadrive_obs_reference import ReferenceObservation
-
-    from srpl_sumo.env import metadrive_obs
-
-    monkeypatch.setattr(metadrive_obs, "_CLASS_SEEN", np.ones(4, bool))
 
     from srpl_sumo.scenario import find_scenario_files
 
@@ -245,21 +242,21 @@ def test_fast_observation_equals_the_first_version_along_real_drives(shared_scen
 
 def test_replay_table_gives_the_per_step_bodies_along_a_real_drive(shared_scenarios, tmp_path):
     # replayed traffic: the bodies come from the per-scenario table (log_step given); they must equal the bodies
-    # computed from the frame's boxes at every step (nuScenes scene-0061: pedestrians, cyclists, a bus, cones)
+    # computed from the frame's boxes at every step (nuScenes scene-0061: pedestrians, cyclists, buses, cones)
     scene = shared_scenarios / "nuscenes_scenarionet" / "sd_nuscenes_v1.0-mini_scene-0061.pkl"
     env = ScenarioDrivingEnv(scenarios=[str(scene)], traffic="replay", cache_root=tmp_path,
                              config=task_config("metadrive", ego_control="log_replay"))
     env.reset(seed=0, options={"scenario_index": 0})
     prep, md = env.prep, env.prep.metadrive_observation
-    assert md.bodies.pedestrian.any() and (~md.bodies.seen).any()  # the scene has pedestrians and an XL vehicle
-    hidden = 0
+    assert md.bodies.pedestrian.any()
+    people = 0
     for t in range(1, 120):
         _, _, term, trunc, _ = env.step(np.zeros(2))
         s, frame = env.ego.state, env.traffic.frame(prep.first_step + t)
         args = (s.x, s.y, s.heading, s.speed_mps, 0.0, (0.0, 0.0), s.heading, frame.corners, frame.kind, frame.rows)
         np.testing.assert_allclose(md.observe(*args, prep.first_step + t), md.observe(*args), atol=1e-9, rtol=0)
-        hidden += int((~md.bodies.seen[frame.rows]).sum())
+        people += int(md.bodies.pedestrian[frame.rows].sum())
         if term or trunc:
             break
     env.close()
-    assert hidden > 0
+    assert people > 0
