@@ -7,8 +7,10 @@ each entry's MetaDrive source and what differs: docs/metadrive_observation.md.
 
 MetaDrive's encodings are kept where they change values: both slots of a navigation checkpoint hold its
 forward projection (`TrajectoryNavigation.update_localization` assigns one value to a two-slot slice),
-the yaw rate is unsigned, the steering entry divides the normalised steering by 60, and traffic vehicles
-have the size of MetaDrive's vehicle class for their logged length.
+the yaw rate is unsigned, the steering entry divides the normalised steering by 60, the route is cut as
+`parse_full_trajectory` cuts it, and the lidar meets the bodies MetaDrive spawns: traffic vehicles at the
+size of their class (by logged length at spawn), pedestrians as 0.35 m cylinders, cyclists as 1.75 x 0.4 m
+boxes (the frame's `rows` say which track each box is).
 """
 
 from __future__ import annotations
