@@ -260,3 +260,32 @@ def test_replay_table_gives_the_per_step_bodies_along_a_real_drive(shared_scenar
             break
     env.close()
     assert people > 0
+
+
+def test_agreement_check_stages_gpudrive_json_as_scenarionet_for_metadrive(shared_scenarios, tmp_path):
+    # md_observation.py --scenarios: a GPUDrive scene is written as a ScenarioNet pickle (the package's writer)
+    # with MetaDrive's type names and the summary MetaDrive reads; a ScenarioNet pickle is linked; a late
+    # ego is left out
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import md_observation
+
+    from srpl_sumo.scenario import load
+    from srpl_sumo.scenario.safe_pickle import restricted_load
+
+    files = [shared_scenarios / "womd_gpudrive" / "tfrecord-00003-of-01000_109.json",
+             shared_scenarios / "womd_gpudrive" / "tfrecord-00017-of-00150_c0d981c0139dfecd.json",  # ego at step 12
+             shared_scenarios / "womd_scenarionet" / "sd_training.tfrecord-00000-of-01000_2a1e44d405a6833f.pkl"]
+    staged = md_observation.stage_scenes([str(f) for f in files], tmp_path, None)
+    assert [name for name, _ in staged] == [files[0].name, files[2].name]
+    written = staged[0][1]
+    summary = restricted_load(written.parent / "dataset_summary.pkl")
+    assert list(summary) == [written.name] and summary[written.name]["sdc_id"]
+    raw = restricted_load(written)
+    kinds = {f["type"] for f in raw["map_features"].values()}
+    assert {"ROAD_EDGE_BOUNDARY", "ROAD_LINE_SOLID_SINGLE_WHITE"} <= kinds and "road_edge" not in kinds
+    assert load(written).ego.x[0] == load(files[0]).ego.x[0]
+    assert staged[1][1].is_symlink()
+    assert restricted_load(staged[1][1].parent / "dataset_mapping.pkl") == {files[2].name: ""}
