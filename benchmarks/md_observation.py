@@ -66,8 +66,13 @@ def stage_scenes(paths: list[str], tmp: Path, limit: int | None) -> list[tuple[s
 
     from srpl_sumo.scenario import ScenarioError, find_scenario_files, load
     from srpl_sumo.scenario.safe_pickle import restricted_load
-    from srpl_sumo.scenario.scenarionet import MAPPING_FILE, SUMMARY_FILE, scenario_to_dict, scenarionet_file_name
-    from srpl_sumo.scenario.scenarionet import write_scenarionet
+    from srpl_sumo.scenario.scenarionet import (
+        MAPPING_FILE,
+        SUMMARY_FILE,
+        scenario_to_dict,
+        scenarionet_file_name,
+        write_scenarionet,
+    )
     from srpl_sumo.utils.io import atomic_write_bytes
 
     out: list[tuple[str, Path]] = []

@@ -213,7 +213,6 @@ def test_fast_observation_equals_the_first_version_along_real_drives(shared_scen
     # logged drive of each scene of the folder, with what the second round changed on purpose switched off
     # (the pedestrians' and cyclists' bodies: no rows passed)
     from env.metadrive_obs_reference import ReferenceObservation
-
     from srpl_sumo.scenario import find_scenario_files
 
     files = [f for f in find_scenario_files([shared_scenarios / folder]) if "scene-0553" not in f.name]
@@ -228,7 +227,7 @@ def test_fast_observation_equals_the_first_version_along_real_drives(shared_scen
             ref = ReferenceObservation(fast.route.start[:1], np.zeros((0, 4)))
             ref.route, ref.checkpoints, ref.side = fast.route, fast.checkpoints, fast.side
             calls = []
-            fast.observe = lambda *a, _f=fast.observe: (calls.append(a), _f(*a))[1]
+            fast.observe = lambda *a, _f=fast.observe, _c=calls: (_c.append(a), _f(*a))[1]
             for _ in range(60):
                 _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2))
                 if term or trunc:
