@@ -288,3 +288,23 @@ def test_agreement_check_stages_gpudrive_json_as_scenarionet_for_metadrive(share
     assert load(written).ego.x[0] == load(files[0]).ego.x[0]
     assert staged[1][1].is_symlink()
     assert restricted_load(staged[1][1].parent / "dataset_mapping.pkl") == {files[2].name: ""}
+
+
+def test_reactive_frames_name_each_box_track(shared_scenarios, tmp_path):
+    # reactive traffic: SUMO-driven vehicles join the replayed boxes; the frame still names every box's track,
+    # so the observation keeps MetaDrive's bodies (it takes the per-step path: no log step is passed)
+    env = ScenarioDrivingEnv(scenarios=str(shared_scenarios / "womd_scenarionet"), traffic="reactive",
+                             cache_root=tmp_path, config=task_config("metadrive"))
+    env.reset(seed=0, options={"scenario_index": 0})
+    seen_sumo = False
+    for _ in range(20):
+        obs, _, term, trunc, _ = env.step(np.zeros(2))
+        frame = env.traffic.frame(env.prep.first_step + env.ep.t)
+        assert frame.rows is not None and len(frame.rows) == len(frame.corners)
+        assert (env.prep.objects.kind[frame.rows] == frame.kind).all()
+        seen_sumo |= len(frame.rows) > int(env.prep.objects.valid[env.traffic.replay_rows,
+                                                                 env.prep.first_step + env.ep.t].sum())
+        if term or trunc:
+            break
+    env.close()
+    assert seen_sumo
