@@ -298,7 +298,7 @@ def test_reactive_frames_name_each_box_track(shared_scenarios, tmp_path):
     env.reset(seed=0, options={"scenario_index": 0})
     seen_sumo = False
     for _ in range(20):
-        obs, _, term, trunc, _ = env.step(np.zeros(2))
+        _, _, term, trunc, _ = env.step(np.zeros(2))
         frame = env.traffic.frame(env.prep.first_step + env.ep.t)
         assert frame.rows is not None and len(frame.rows) == len(frame.corners)
         assert (env.prep.objects.kind[frame.rows] == frame.kind).all()
