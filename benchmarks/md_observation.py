@@ -11,7 +11,7 @@ per entry the share too, so the rest can be explained. Writes a CSV of both.
 Scenes in any format the package reads (`--scenarios`, files or folders): ScenarioNet pickles are linked as
 they are; any other format (GPUDrive JSON, WOMD TFRecord) is written as a ScenarioNet pickle with the
 package's writer (`srpl_sumo.scenario.write_scenarionet`) into a temporary folder, and both simulators read
-that pickle (GPUDrive's map types renamed to MetaDrive's first: `METADRIVE_KINDS`). Each scene gets its own folder with the dataset summary MetaDrive's loader needs (file name ->
+that pickle (GPUDrive's map types renamed to MetaDrive's first: `srpl_sumo.scenario.export.METADRIVE_KINDS`). Each scene gets its own folder with the dataset summary MetaDrive's loader needs (file name ->
 the pickle's `metadata`, and an empty mapping: `../shared/tools/metadrive_peer/mksummary.py`).
 
     python benchmarks/md_observation.py [--peer PATH] [--scenarios PATH ...] [--limit N]
@@ -37,26 +37,6 @@ DATA = [SHARED / "scenarios" / "womd_scenarionet", SHARED / "scenarios" / "nusce
         SHARED / "scenarios_extra" / "womd_scenarionet_20s", SHARED / "scenarios" / "womd_gpudrive",
         SHARED / "scenarios_extra" / "womd_gpudrive"]
 TOLERANCE = 0.02
-
-
-METADRIVE_KINDS = {"road_edge": "ROAD_EDGE_BOUNDARY", "road_line": "ROAD_LINE_SOLID_SINGLE_WHITE",
-                   "crosswalk": "CROSSWALK"}
-"""GPUDrive's map types under MetaDrive's names. The writer keeps the source's type names, and MetaDrive builds
-nothing for a type it does not know (its side detector would see no line at all). A GPUDrive road line has no
-solid/broken kind; this project counts it as continuous (`env.lines`), so it goes to MetaDrive as solid."""
-
-
-def metadrive_kinds(scenario):
-    """The scenario with GPUDrive's road edge, road line and crosswalk types renamed to MetaDrive's."""
-    import dataclasses
-
-    def renamed(lines):
-        return tuple(dataclasses.replace(p, kind=METADRIVE_KINDS.get(p.kind, p.kind)) for p in lines)
-
-    m = scenario.map
-    new_map = dataclasses.replace(m, road_edges=renamed(m.road_edges), road_lines=renamed(m.road_lines),
-                                  crosswalks=renamed(m.crosswalks))
-    return dataclasses.replace(scenario, map=new_map)
 
 
 def stage_scenes(paths: list[str], tmp: Path, limit: int | None) -> list[tuple[str, Path]]:
@@ -91,6 +71,8 @@ def stage_scenes(paths: list[str], tmp: Path, limit: int | None) -> list[tuple[s
                 target.symlink_to(f.resolve())
                 metadata = restricted_load(f)["metadata"]
             else:
+                from srpl_sumo.scenario.export import metadrive_kinds
+
                 scenario = metadrive_kinds(scenario)
                 target = folder / scenarionet_file_name(scenario)
                 write_scenarionet(scenario, target)

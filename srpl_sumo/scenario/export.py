@@ -73,6 +73,25 @@ def _unique_name(scenario: Scenario, taken: set[str]) -> str:
     return f"{stem}_{k}.pkl"
 
 
+METADRIVE_KINDS = {"road_edge": "ROAD_EDGE_BOUNDARY", "road_line": "ROAD_LINE_SOLID_SINGLE_WHITE",
+                   "crosswalk": "CROSSWALK"}
+"""GPUDrive's map types under MetaDrive's names. MetaDrive builds nothing for a type it does not know (its side
+detector and line tests would see no line at all). A GPUDrive road line has no solid/broken kind; this project
+counts it as continuous (`env.lines`), so it goes to MetaDrive as solid."""
+
+
+def metadrive_kinds(scenario: Scenario) -> Scenario:
+    """The scenario with GPUDrive's road edge, road line and crosswalk types renamed to MetaDrive's (other
+    kinds, e.g. ScenarioNet's own, are kept)."""
+    def renamed(lines):
+        return tuple(dataclasses.replace(p, kind=METADRIVE_KINDS.get(p.kind, p.kind)) for p in lines)
+
+    m = scenario.map
+    new_map = dataclasses.replace(m, road_edges=renamed(m.road_edges), road_lines=renamed(m.road_lines),
+                                  crosswalks=renamed(m.crosswalks))
+    return dataclasses.replace(scenario, map=new_map)
+
+
 def export_scenarios(items: Iterable[tuple[Path | str, Scenario | ScenarioError]], directory: str | os.PathLike,
                      *, on_refusal=None, on_written=None) -> ExportReport:
     """Write each `(source, Scenario)` of `items` into `directory` as a MetaDrive-loadable ScenarioNet dataset;
@@ -94,7 +113,7 @@ def export_scenarios(items: Iterable[tuple[Path | str, Scenario | ScenarioError]
             if on_refusal:
                 on_refusal(line)
             continue
-        s, first_step = trim_to_ego_start(s)
+        s, first_step = trim_to_ego_start(metadrive_kinds(s))
         name = _unique_name(s, set(summary))
         raw = scenario_to_dict(s)
         atomic_write_bytes(directory / name, pickle.dumps(raw, protocol=4))
