@@ -66,7 +66,7 @@ def run_here(files: list[Path], policies: list[str], traffic: str, cache_root: s
             while not done:
                 _, _, term, trunc, info = env.step(action)
                 done = term or trunc
-            e = info["episode"]
+            e = info["episode_summary"]
             rows[(f.name, policy)] = {"outcome": e["outcome"], "route_completion": e["route_completion"],
                                       "length": e["length"], "reward": e["reward"], "cost": e["cost"]}
         env.close()

@@ -66,7 +66,7 @@ def main() -> int:
                              for k, v in infos.get("final_info", {}).items() if not k.startswith("_")}
                     counts["episodes"] += 1
                     counts["sim_errors"] += int(bool(final.get("simulation_error", "")))
-                    ep = final.get("episode")
+                    ep = final.get("episode_summary")
                     if isinstance(ep, dict):
                         counts["crash_eps"] += int(np.asarray(ep.get("crash_steps", 0)) > 0)
                         counts["oor_eps"] += int(bool(ep.get("out_of_road", False)))

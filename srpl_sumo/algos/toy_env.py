@@ -35,7 +35,7 @@ class ToyHazardEnv(gym.Env):
 
     ## Episode End
     Truncated after `max_steps` steps (the env's own horizon, since the observation shows the elapsed
-    fraction); never terminates. `info["episode"]` holds reward, cost and
+    fraction); never terminates. `info["episode_summary"]` holds reward, cost and
     length at the end.
 
     ## Arguments
@@ -79,7 +79,7 @@ class ToyHazardEnv(gym.Env):
         info: dict[str, Any] = {"cost": cost}
         truncated = self._t >= self.max_steps
         if truncated:
-            info["episode"] = {"reward": self._return, "cost": self._cost, "length": self._t}
+            info["episode_summary"] = {"reward": self._return, "cost": self._cost, "length": self._t}
         return self._obs(), reward, False, truncated, info
 
 

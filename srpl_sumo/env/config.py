@@ -80,6 +80,11 @@ class DrivingConfig:
     spawn_filter: bool = False
     """MetaDrive's spawn rule: a logged object is not put in the scene while it would sit within 8 m ahead or behind
     and 2 m beside the ego, retried every step."""
+    seed_selects_scenario: bool = False
+    """`reset(seed=i)` drives scenario `i % num_scenarios` (MetaDrive ScenarioEnv's habit: there the seed is the
+    scenario index), then sampling goes on from there; `options={"scenario_index": i}` still wins. Off
+    (`paper`): the seed only seeds the env's generator, and a seed that restarts sequential sampling at scene 0
+    after the env has run warns once."""
 
     def __post_init__(self) -> None:
         checks.one_of(self, "rules", RULES)
@@ -110,7 +115,7 @@ class DrivingConfig:
 TASK_DEFAULTS: dict[str, dict] = {
     "paper": {},
     "metadrive": {"rules": "metadrive", "observation": "metadrive", "action": "metadrive", "ego_model": "metadrive",
-                  "spawn_filter": True},
+                  "spawn_filter": True, "seed_selects_scenario": True},
 }
 """What each task profile sets; anything else keeps `DrivingConfig`'s default."""
 TASK_TRAFFIC = {"paper": "reactive", "metadrive": "replay"}

@@ -6,6 +6,7 @@ import dataclasses
 import math
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -66,7 +67,7 @@ class ScenarioDrivingEnv(gym.Env):
     path / its length (monotone). Terminated on success (RC >= 0.95), on leaving the drivable area
     (unless `terminate_on_out_of_road=False`) and on a crash only if `terminate_on_crash=True`.
     Truncated after `ceil(1.5 x` the ego's logged steps`)` and on a SUMO failure (then
-    `info["simulation_error"]`). The last step's `info["episode"]` holds reward, cost, route_completion,
+    `info["simulation_error"]`). The last step's `info["episode_summary"]` holds reward, cost, route_completion,
     success, out_of_road, crash_steps, length, outcome and scenario_id; `outcome` is exactly one of
     success / out_of_road / crash / time_out / simulation_error (out of road before success).
 
@@ -82,7 +83,10 @@ class ScenarioDrivingEnv(gym.Env):
     or pass `config`); `traffic="reactive"|"replay"` (default: the profile's, reactive for `paper`, replay for
     `metadrive`);
     `sampling="random"|"sequential"`; `config: DrivingConfig`. Scenarios are converted lazily on first
-    use and kept in memory. `reset(options={"scenario_index": i})` picks a scenario.
+    use and kept in memory. `reset(options={"scenario_index": i})` picks a scenario; so does `reset(seed=i)`
+    under `task="metadrive"` (`DrivingConfig.seed_selects_scenario`, MetaDrive's habit), while under `paper` a
+    seed only seeds the generator (and restarts sequential sampling at scene 0). The last step's summary is
+    `info["episode_summary"]`, so `info["episode"]` stays free for RecordEpisodeStatistics and SB3's Monitor.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
@@ -122,6 +126,8 @@ class ScenarioDrivingEnv(gym.Env):
         self._prepared: dict[int, PreparedScenario] = {}
         self._failed: dict[int, str] = {}
         self._next_index = 0
+        self._seed_index: int | None = None  # the scene a seeded reset drives (`seed_selects_scenario`)
+        self._warned_seed = False
         self.session = SumoSession(self.config.sumo)
         cfg = self.config
         self.observation_space = gym.spaces.Box(0.0, 1.0, (cfg.obs_dim,), np.float32)
@@ -160,6 +166,10 @@ class ScenarioDrivingEnv(gym.Env):
             if not 0 <= index < self.num_scenarios:
                 raise ValueError(f"scenario_index: {index} out of range 0..{self.num_scenarios - 1}")
             return index
+        if self._seed_index is not None:  # seed_selects_scenario: this reset's seed names the scene
+            index, self._seed_index = self._seed_index, None
+            self._next_index = index + 1
+            return index
         if self.sampling == "sequential":
             index = self._next_index % self.num_scenarios
             self._next_index += 1
@@ -170,7 +180,7 @@ class ScenarioDrivingEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if seed is not None:
-            self._next_index = 0
+            self._seed_to_scenario(int(seed), pinned=bool(options and "scenario_index" in options))
         last_error = None
         for _ in range(min(self.num_scenarios, 20)):
             index = self._pick_index(options)
@@ -193,6 +203,20 @@ class ScenarioDrivingEnv(gym.Env):
                 if len(self._failed) == self.num_scenarios:
                     break
         raise RuntimeError(f"no scenario could be started; last error: {last_error}")
+
+    def _seed_to_scenario(self, seed: int, pinned: bool) -> None:
+        """What a seed means for the next scene: its index (`seed_selects_scenario`), or a restart of sequential
+        sampling at scene 0, with a warning the first time that restart repeats scenes a MetaDrive user meant
+        to vary (`for i in range(n): env.reset(seed=i)` would drive scene 0 n times)."""
+        if self.config.seed_selects_scenario and not pinned:
+            self._seed_index = seed % self.num_scenarios
+            return
+        if self.sampling == "sequential" and self._next_index > 0 and not pinned and not self._warned_seed:
+            self._warned_seed = True
+            warnings.warn("ScenarioDrivingEnv.reset(seed=...) restarts sequential sampling at scene 0 (the seed is "
+                          "not a scenario index here); pick a scene with options={'scenario_index': i}, or set "
+                          "DrivingConfig.seed_selects_scenario=True (task='metadrive' does)", UserWarning, stacklevel=3)
+        self._next_index = 0
 
     def _start_episode(self, index: int) -> tuple[np.ndarray, dict]:
         prep = self.prepare(index)
@@ -308,7 +332,7 @@ class ScenarioDrivingEnv(gym.Env):
         if outcome.outcome is not None:  # the last step: the one outcome decides success and out of road
             totals = self.ep.totals()
             totals["out_of_road"] = outcome.outcome == "out_of_road"
-            info["episode"] = {**totals, "route_completion": ev.route_completion,
+            info["episode_summary"] = {**totals, "route_completion": ev.route_completion,
                                "success": outcome.outcome == "success", "scenario_id": self.prep.scenario.scenario_id,
                                "outcome": outcome.outcome,
                                **{f"ended_{k}": outcome.outcome == k for k in OUTCOMES}}

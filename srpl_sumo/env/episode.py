@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 OUTCOMES = ("success", "out_of_road", "crash", "time_out", "simulation_error")
-"""The one outcome of every episode (`info["episode"]["outcome"]`)."""
+"""The one outcome of every episode (`info["episode_summary"]["outcome"]`)."""
 
 
 @dataclass(slots=True)
@@ -52,7 +52,7 @@ class EpisodeState:
             self.terms[k] = self.terms.get(k, 0.0) + v
 
     def totals(self) -> dict:
-        """The running totals in the order `info["episode"]` reports them, then the reward-term sums."""
+        """The running totals in the order `info["episode_summary"]` reports them, then the reward-term sums."""
         return {"reward": self.reward, "cost": self.cost, "crash_steps": self.crash_steps,
                 "out_of_road": self.out_of_road, "length": self.length,
                 **{f"sum_{k}": v for k, v in self.terms.items()}}

@@ -66,7 +66,7 @@ def evaluate_policy(policy: Any, scenarios: str | os.PathLike | Sequence[Any], t
                 continue
             record = video_dir is not None and (video_episodes is None or k < int(video_episodes))
             info, frames = _run_episode(env, base, policy, rng, obs, record)
-            ep = info["episode"]
+            ep = info["episode_summary"]
             row = {**{c: ep[c] for c in EPISODE_COLUMNS}, "episode": k, "scenario_index": index,
                    "outcome": ep.get("outcome", ""), "simulation_error": info.get("simulation_error", "")}
             if record:

@@ -17,7 +17,7 @@ OUTCOMES = ("success", "out-of-road", "timeout", "sim-error")
 
 
 def episode_outcome(episode: Mapping[str, Any], simulation_error: str = "") -> str:
-    """One word for how an episode ended (the env's `info["episode"]`), `-crash` when it crashed."""
+    """One word for how an episode ended (the env's `info["episode_summary"]`), `-crash` when it crashed."""
     if simulation_error:
         word = "sim-error"
     elif episode.get("success"):

@@ -25,7 +25,7 @@ def watch(policy: Any, scenario: str | os.PathLike, traffic: str = "reactive", s
           screenshot: str | os.PathLike | None = None, quit_on_end: bool = False) -> dict[str, Any]:
     """Drive `scenario` once with `policy` ("expert", "random" or an object with `act`) in sumo-gui.
 
-    Returns the episode's metrics (`info["episode"]`, or the running totals when `max_steps` cut it)
+    Returns the episode's metrics (`info["episode_summary"]`, or the running totals when `max_steps` cut it)
     and, with `screenshot`, the path of the GUI view saved at the end.
     """
     from ..env.driving_env import DrivingConfig, ScenarioDrivingEnv
@@ -56,7 +56,7 @@ def watch(policy: Any, scenario: str | os.PathLike, traffic: str = "reactive", s
                 gui.step()
             steps += 1
             done = terminated or truncated
-        result = dict(info.get("episode") or {**env.render_state()["episode"], "route_completion":
+        result = dict(info.get("episode_summary") or {**env.render_state()["episode"], "route_completion":
                                                env.route_completion, "scenario_id": env.prep.scenario.scenario_id})
         if screenshot is not None:
             result["screenshot"] = str(gui.screenshot(screenshot))

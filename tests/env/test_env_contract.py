@@ -73,7 +73,7 @@ def test_expert_episode_metrics_and_info(synthetic_scenarios, cache):
                         "reward_heading", "reward_lateral", "reward_terminal"):
                 assert key in info
             done = term or trunc
-        ep = info["episode"]
+        ep = info["episode_summary"]
         assert set(ep) >= {"reward", "cost", "route_completion", "success", "out_of_road", "crash_steps", "length",
                            "scenario_id"}
         assert ep["success"] and term and ep["route_completion"] >= 0.95
@@ -94,7 +94,7 @@ def test_random_policy_fails_more_than_expert(synthetic_scenarios, cache):
             total_cost += cost
             steps += 1
             done = term or trunc
-        successes += int(info["episode"]["success"])
+        successes += int(info["episode_summary"]["success"])
         env.reset()
     assert successes == 0
     assert total_cost > 0

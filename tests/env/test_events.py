@@ -52,7 +52,7 @@ def test_crash_terminates_when_configured(road):
     env.ego.set_pose(80.0, LANE1_Y, 0.0, 0.0)  # put the ego onto the parked car
     obs, reward, term, trunc, info = env.step(np.zeros(2))
     assert info["crash"] and term and info["reward_terminal"] == -5.0
-    assert info["episode"]["crash_steps"] == 1
+    assert info["episode_summary"]["crash_steps"] == 1
     env.close()
 
 
@@ -65,7 +65,7 @@ def test_onto_the_kerb_is_out_of_road_and_terminates(road):
         if term or trunc:
             break
     assert term and info["out_of_road"] and info["cost"] >= 2.0
-    assert info["episode"]["out_of_road"] and not info["episode"]["success"]
+    assert info["episode_summary"]["out_of_road"] and not info["episode_summary"]["success"]
     assert info["reward_terminal"] == -5.0
     env.close()
 

@@ -40,6 +40,6 @@ def test_dense_reward_is_clamped_and_the_terminal_term_is_not(scenario, tmp_path
         assert r_p == pytest.approx(d + i_p["reward_terminal"])
         assert i_c["cost"] == i_p["cost"]
     last = clamped[-1][1]
-    assert last["episode"]["outcome"] in ("out_of_road", "time_out")
+    assert last["episode_summary"]["outcome"] in ("out_of_road", "time_out")
     assert last["reward_terminal"] == -5.0 and clamped[-1][0] <= -5.0 + max(0.0, dense[-1]) + 1e-9  # -5 still falls
-    assert last["episode"]["sum_reward_clamp"] > 0
+    assert last["episode_summary"]["sum_reward_clamp"] > 0

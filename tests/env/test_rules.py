@@ -60,7 +60,7 @@ def test_lateral_beyond_max_lateral_dist_is_out_of_road(cache):
     assert info["reward_lateral"] == pytest.approx(-0.7 / 0.8)  # lateral penalty scaled by max_lateral_dist
     _, r, term, _, info = _step_at(env, 61.0, LANE0_Y + 0.9)  # 0.9 m > 0.8 m, still on the lane surface
     assert term and info["out_of_road"] and r == -5.0 and info["cost"] == 2.0
-    assert info["episode"]["outcome"] == "out_of_road" and not info["episode"]["success"]
+    assert info["episode_summary"]["outcome"] == "out_of_road" and not info["episode_summary"]["success"]
     env.close()
     paper = _env(cache, rules="paper")  # the paper rules: footprint inside the drivable area is on road
     _, _, term, _, info = _step_at(paper, 61.0, LANE0_Y + 0.9)
@@ -123,7 +123,7 @@ def test_one_outcome_when_arrival_and_out_of_road_coincide(cache, rules, outcome
     # at the end of the route, 12 m to the side: off the drivable area and beyond max_lateral_dist
     _step_at(env, 90.0, LANE0_Y)
     _, r, term, _, info = _step_at(env, 120.0, LANE0_Y - 12.0)
-    ep = info["episode"]
+    ep = info["episode_summary"]
     assert term and ep["outcome"] == outcome
     assert ep["success"] == (outcome == "success") and ep["out_of_road"] == (outcome == "out_of_road")
     assert not (ep["success"] and ep["out_of_road"])

@@ -15,7 +15,7 @@ def _episode(env: ScenarioDrivingEnv, index: int, actions: np.ndarray) -> tuple[
     for a in actions:
         obs, _, term, trunc, info = env.step(a)
         frames.append(obs)
-        infos.append({k: v for k, v in info.items() if k != "episode"})
+        infos.append({k: v for k, v in info.items() if k != "episode_summary"})
         if term or trunc:
             break
     return np.stack(frames), infos

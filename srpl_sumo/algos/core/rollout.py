@@ -236,7 +236,7 @@ def collect_segment(env: gym.Env, job: SegmentJob, attempt: int = 0) -> Segment:
             final_inputs.append(policy.inputs(np.asarray(obs, dtype=np.float32)[None])[0])
         if term or trunc:
             episodes.append(Episode(start, t + 1, float(reward[start:t + 1].sum()), float(cost[start:t + 1].sum()),
-                                    trunc, _numeric_metrics(info.get("episode"))))
+                                    trunc, _numeric_metrics(info.get("episode_summary"))))
             start = t + 1
             t_reset = time.perf_counter()
             obs, _ = env.reset()
