@@ -25,8 +25,8 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-import torch.nn as nn
 from _common import add_common_args
+from torch import nn
 
 import srpl_sumo  # noqa: F401  (registers srpl_sumo/ScenarioDriving-v0)
 
@@ -68,7 +68,24 @@ def gae(rew, val, next_val, done, gamma: float, lam: float) -> np.ndarray:
     return adv
 
 
-def main() -> None:
+def ppo_lag_update(agent: Agent, opt: torch.optim.Optimizer, b: dict[str, torch.Tensor], lagrange: float,
+                   clip: float = 0.2, epochs: int = 10, minibatches: int = 8) -> None:
+    """PPO's clipped surrogate on the Lagrangian advantage, plus both critics' squared errors."""
+    for _ in range(epochs):
+        for idx in torch.randperm(len(b["obs"])).chunk(minibatches):
+            d = agent.dist(b["obs"][idx])
+            ratio = (d.log_prob(b["act"][idx]).sum(-1) - b["logp"][idx]).exp()
+            adv = (b["adv_r"][idx] - lagrange * b["adv_c"][idx]) / (1.0 + lagrange)
+            pi_loss = -torch.min(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv).mean()
+            v_loss = ((agent.critic_r(b["obs"][idx]).squeeze(-1) - b["ret_r"][idx]) ** 2).mean() + \
+                     ((agent.critic_c(b["obs"][idx]).squeeze(-1) - b["ret_c"][idx]) ** 2).mean()
+            opt.zero_grad()
+            (pi_loss + 0.5 * v_loss).backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), 0.5)
+            opt.step()
+
+
+def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_common_args(p, steps=4096)
     p.add_argument("--num-envs", type=int, default=2)
@@ -76,8 +93,12 @@ def main() -> None:
     p.add_argument("--cost-limit", type=float, default=3.0, help="d: the episode cost the constraint allows")
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--lambda-lr", type=float, default=0.05)
-    args = p.parse_args()
-    gamma, gae_lambda, clip, epochs, minibatches = 0.99, 0.95, 0.2, 10, 8
+    return p.parse_args()
+
+
+def main() -> None:
+    args = parse_args()
+    gamma, gae_lambda = 0.99, 0.95
     torch.manual_seed(args.seed)
 
     envs = gym.make_vec("srpl_sumo/ScenarioDriving-v0", num_envs=args.num_envs, vectorization_mode="async",
@@ -122,25 +143,15 @@ def main() -> None:
         if ends:  # the Lagrange multiplier follows the constraint's violation by the episodes that ended
             lagrange = max(0.0, lagrange + args.lambda_lr * (float(np.mean([e[1] for e in ends])) - args.cost_limit))
 
-        b = {k: torch.as_tensor(v.reshape((T * N,) + v.shape[2:]), dtype=torch.float32) for k, v in
-             dict(obs=obs_buf, act=act_buf, logp=logp_buf, adv_r=adv_r, adv_c=adv_c, ret_r=ret_r, ret_c=ret_c).items()}
+        rollout = {"obs": obs_buf, "act": act_buf, "logp": logp_buf, "adv_r": adv_r, "adv_c": adv_c, "ret_r": ret_r,
+                   "ret_c": ret_c}
+        b = {k: torch.as_tensor(v.reshape((T * N,) + v.shape[2:]), dtype=torch.float32) for k, v in rollout.items()}
         b["adv_r"] = (b["adv_r"] - b["adv_r"].mean()) / (b["adv_r"].std() + 1e-8)
         b["adv_c"] = b["adv_c"] - b["adv_c"].mean()
-        for _ in range(epochs):
-            for idx in torch.randperm(T * N).chunk(minibatches):
-                d = agent.dist(b["obs"][idx])
-                ratio = (d.log_prob(b["act"][idx]).sum(-1) - b["logp"][idx]).exp()
-                adv = (b["adv_r"][idx] - lagrange * b["adv_c"][idx]) / (1.0 + lagrange)
-                pi_loss = -torch.min(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv).mean()
-                v_loss = ((agent.critic_r(b["obs"][idx]).squeeze(-1) - b["ret_r"][idx]) ** 2).mean() + \
-                         ((agent.critic_c(b["obs"][idx]).squeeze(-1) - b["ret_c"][idx]) ** 2).mean()
-                opt.zero_grad()
-                (pi_loss + 0.5 * v_loss).backward()
-                nn.utils.clip_grad_norm_(agent.parameters(), 0.5)
-                opt.step()
-        mean = (lambda k: float(np.mean([e[k] for e in ends])) if ends else float("nan"))
+        ppo_lag_update(agent, opt, b, lagrange)
+        ret, cost, sr = (float(np.mean(col)) for col in zip(*ends)) if ends else (float("nan"),) * 3
         print(f"update {update}  steps {steps}  sps {steps / (time.perf_counter() - t0):.0f}  episodes {len(ends)}  "
-              f"return {mean(0):.2f}  cost {mean(1):.2f}  SR {mean(2):.3f}  lambda {lagrange:.3f}", flush=True)
+              f"return {ret:.2f}  cost {cost:.2f}  SR {sr:.3f}  lambda {lagrange:.3f}", flush=True)
     envs.close()
 
 

@@ -46,7 +46,7 @@ def main() -> None:
         k += 1
         done = False
         while not done and steps < args.steps:
-            obs, reward, terminated, truncated, info = env.step(policy.act(obs, deterministic=True))
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, deterministic=True))
             steps += 1
             done = terminated or truncated
         if done:

@@ -30,7 +30,7 @@ def cache(tmp_path_factory):
 def _run(python: str | Path, script: str, *args: str, timeout: float = 1500) -> str:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.run([str(python), str(EXAMPLES / script), *args], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=timeout)
+                          text=True, timeout=timeout, check=False)
     assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     return proc.stdout
 
