@@ -23,7 +23,10 @@ def add_common_args(p: argparse.ArgumentParser, steps: int) -> None:
 
 
 def summary_line(df) -> str:
-    """SR / OOR / crash share / mean cost / mean route completion of an `evaluate_policy` frame."""
-    return (f"episodes {len(df)}  SR {df['success'].mean():.3f}  OOR {df['out_of_road'].mean():.3f}  "
+    """SR / OOR / crash share / mean cost / mean route completion of an `evaluate_policy` frame (a scene that
+    could not be started is a row without a length: counted as failed, not as an episode)."""
+    failed = int(df["length"].isna().sum())
+    df = df[df["length"].notna()]
+    return (f"episodes {len(df)}  failed {failed}  SR {df['success'].mean():.3f}  OOR {df['out_of_road'].mean():.3f}  "
             f"crash {(df['crash_steps'] > 0).mean():.3f}  cost {df['cost'].mean():.2f}  "
             f"RC {df['route_completion'].mean():.3f}")
