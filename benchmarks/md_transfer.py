@@ -81,7 +81,7 @@ def drive_here(policy_path: str, folder: Path, written: list[dict], cache_root: 
                 obs, _, term, trunc, info = env.step(policy.act(obs))
                 if term or trunc:
                     break
-            rows[w["file"]] = dict(info["episode"])
+            rows[w["file"]] = dict(info["episode_summary"])
     finally:
         env.close()
     return rows, horizons

@@ -98,7 +98,7 @@ def _episode_row(env: Any, base: Any, policy: Any, rng: np.random.Generator, k: 
                 pass
         return {"episode": k, "scenario_index": index, "scenario_id": _scenario_name(base, index),
                 "simulation_error": failure_message(e)}
-    ep = info["episode"]
+    ep = info["episode_summary"]
     row = {**{c: ep[c] for c in EPISODE_COLUMNS}, "episode": k, "scenario_index": index,
            "outcome": ep.get("outcome", ""), "simulation_error": info.get("simulation_error", "")}
     if record:

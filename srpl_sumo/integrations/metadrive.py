@@ -4,7 +4,7 @@ The only module that imports MetaDrive; it runs in the MetaDrive venv (`srpl_sum
 this package on the path, never in the project's own. `MetaDriveScenarioEnv` keeps ScenarioEnv's observation
 (`LidarStateObservation`, 161 values) and action ([steering, throttle/brake] in [-1, 1]) unchanged, so a policy
 trained here under `task="metadrive"` drives it as is, and one trained on it drives here. What it adds is what
-the trainer reads: a float `info["cost"]` every step and, on an episode's last step, `info["episode"]` with
+the trainer reads: a float `info["cost"]` every step and, on an episode's last step, `info["episode_summary"]` with
 reward, cost, length, route completion and the one outcome (success, out of road, crash, time out).
 
     python -m srpl_sumo.integrations.metadrive train --data DIR --algo ppo_lag --steps 3000 --out RUN
@@ -104,7 +104,7 @@ class MetaDriveScenarioEnv(gym.Env):
             tc = info["max_step"] = True
         if tm or tc:
             outcome = next((name for name, key in OUTCOME_KEYS if info.get(key)), "time_out")
-            info["episode"] = {**self._totals, "route_completion": float(info.get("route_completion", 0.0)),
+            info["episode_summary"] = {**self._totals, "route_completion": float(info.get("route_completion", 0.0)),
                                "success": outcome == "success", "out_of_road": outcome == "out_of_road",
                                "crash": self._crashed, "outcome": outcome,
                                "scenario_id": str(self.md.engine.data_manager.current_scenario_id)}
@@ -125,7 +125,7 @@ _register()
 def drive(policy_path: str, data_directory: str, horizons: dict[str, int] | None = None,
           weights: dict[str, Any] | None = None, reactive: bool = False) -> list[dict]:
     """One deterministic episode per scene of the folder by the policy file, in summary order: per scene the
-    outcome, route completion, cost, length and reward (`info["episode"]`)."""
+    outcome, route completion, cost, length and reward (`info["episode_summary"]`)."""
     from srpl_sumo.algos.policy import load_policy
     from srpl_sumo.scenario.safe_pickle import restricted_load
 
@@ -142,7 +142,7 @@ def drive(policy_path: str, data_directory: str, horizons: dict[str, int] | None
                 obs, _, tm, tc, info = env.step(policy.act(obs))
                 if tm or tc:
                     break
-            rows.append({"file": name, **info["episode"]})
+            rows.append({"file": name, **info["episode_summary"]})
     finally:
         env.close()
     return rows

@@ -97,12 +97,12 @@ def test_metadrive_loads_an_exported_gpudrive_scene_and_drives_it(shared_scenari
               "    if tm or tc: break\n"
               "env.close()\n"
               "print(json.dumps({'n': n, 'shape': list(obs.shape), 'cost_types': sorted({type(c).__name__ for c in costs}),"
-              " 'episode': info['episode']}))\n")
+              " 'episode_summary': info['episode_summary']}))\n")
     drive = subprocess.run([str(MD_PEER), "-c", script], capture_output=True, text=True, timeout=600, env=env, check=False)
     assert drive.returncode == 0, drive.stderr[-2000:]
     out = json.loads(drive.stdout.splitlines()[-1])
     assert out["shape"] == [161] and out["cost_types"] == ["float"]
-    assert 1 <= out["n"] <= 40 and out["episode"]["length"] == out["n"]
-    assert out["episode"]["outcome"] in ("success", "out_of_road", "crash", "time_out")
-    assert out["episode"]["route_completion"] > 0.0  # throttle moved it along its route (MetaDrive lets RC pass 1)
+    assert 1 <= out["n"] <= 40 and out["episode_summary"]["length"] == out["n"]
+    assert out["episode_summary"]["outcome"] in ("success", "out_of_road", "crash", "time_out")
+    assert out["episode_summary"]["route_completion"] > 0.0  # throttle moved it along its route (MetaDrive lets RC pass 1)
 
