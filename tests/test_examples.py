@@ -18,8 +18,12 @@ EXAMPLES = ROOT / "examples"
 
 
 @pytest.fixture(scope="module")
-def scenes(shared_scenarios):
-    return str(shared_scenarios / "womd_gpudrive")
+def scenes(shared_scenarios, tmp_path_factory):
+    """Three real WOMD scenes (a folder of links): enough for episode ends, few enough conversions for CI."""
+    folder = tmp_path_factory.mktemp("scenes")
+    for f in sorted((shared_scenarios / "womd_gpudrive").glob("*.json"))[:3]:
+        (folder / f.name).symlink_to(f)
+    return str(folder)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +52,7 @@ def test_sb3_ppo_trains_resumes_and_evaluates(scenes, cache, tmp_path):
     rollout = next(line for line in out.splitlines() if line.startswith("rollout steps 4096"))
     assert _floats(rollout, "episodes") > 0 and math.isfinite(_floats(rollout, "cost"))
     evaluation = next(line for line in out.splitlines() if line.startswith("eval "))
-    assert _floats(evaluation, "episodes") >= 5  # one per routable scene of the folder
+    assert _floats(evaluation, "episodes") == 3  # one per scene of the folder (all three are driving tasks)
     assert (tmp_path / "sb3" / "last.zip").is_file() and (tmp_path / "sb3" / "eval.csv").is_file()
     again = _run(sys.executable, "sb3_ppo.py", *args[:-2])  # the same command: resumes, nothing left to train
     assert "resumed" in again and "at 4096 steps" in again and "rollout steps" not in again
