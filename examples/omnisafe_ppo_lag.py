@@ -1,6 +1,6 @@
 """OmniSafe's PPOLag trained on the driving env through `srpl_sumo.integrations.omnisafe` (`SRPLSumo-v0`).
 
-OmniSafe 0.5.0 needs Python 3.10 and its own venv (`bash benchmarks/omnisafe_peer/setup.sh` builds it at
+OmniSafe 0.5.0 needs Python 3.10 and its own venv (`bash benchmarks/peers/omnisafe_peer/setup.sh` builds it at
 `.peers/omnisafe/venv`, or give its Python by SRPL_OMNISAFE_PYTHON); run this script with that Python:
 
     PYTHONPATH=. .peers/omnisafe/venv/bin/python examples/omnisafe_ppo_lag.py --steps 2048 \

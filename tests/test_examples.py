@@ -83,7 +83,7 @@ def test_drive_published_policy(scenes, cache, tmp_path):
 def test_omnisafe_ppo_lag(scenes, cache):
     python = find_peer_python("omnisafe")
     if python is None:
-        pytest.skip("no OmniSafe venv (benchmarks/omnisafe_peer/setup.sh builds it; or set SRPL_OMNISAFE_PYTHON)")
+        pytest.skip("no OmniSafe venv (benchmarks/peers/omnisafe_peer/setup.sh builds it; or set SRPL_OMNISAFE_PYTHON)")
     out = _run(python, "omnisafe_ppo_lag.py", "--steps", "2048", "--steps-per-epoch", "1024", "--scenarios", scenes,
                "--traffic", "replay", "--cache-root", cache)
     epochs = [line for line in out.splitlines() if line.startswith("epoch ")]

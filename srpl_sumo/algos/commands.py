@@ -47,7 +47,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 def _torch_threads(requested: int | None) -> int:
     """A lone training run: the env workers idle during the update, so it takes two threads: the PPO family's
     critics step on their own threads beside the actor, the TRPO family's two critics side by side
-    (`Learner.critic_steps`, results as with one thread; `benchmarks/bench_train.py` measures the gain).
+    (`Learner.critic_steps`, results as with one thread; `benchmarks/perf/bench_train.py` measures the gain).
     The harness, one cell per core, keeps one."""
     if requested is not None:
         return requested

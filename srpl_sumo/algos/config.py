@@ -53,7 +53,7 @@ class TrainConfig:
     training cell per core; `srpl-sumo train` takes two where there are two cores. With 2+ on the CPU the
     critics' minibatch steps run on their own threads beside the actor's with single-threaded torch ops
     (`Learner.critic_steps`): the same floats as 1; torch's intra-op threads are set to this number outside
-    those steps (the TRPO family's actor step). Measured: benchmarks/bench_train.py, DESIGN.md."""
+    those steps (the TRPO family's actor step). Measured: benchmarks/perf/bench_train.py, DESIGN.md."""
     hidden_sizes: tuple[int, ...] = (512, 256, 128)
     """Hidden widths of actor and both critics (study: [512, 256, 128])."""
     activation: str = "tanh"

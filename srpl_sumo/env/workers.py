@@ -33,7 +33,7 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 def single_threaded_children() -> Iterator[None]:
     """Processes started inside get one BLAS/OpenMP thread: a worker is one env on one core, and N workers
     with default pools would start N x cores threads. On the 2-core machine the measured effect is within
-    its noise (`benchmarks/bench_env.py`, rows "EnvWorkers" and "EnvWorkers, default BLAS threads"; figures
+    its noise (`benchmarks/perf/bench_env.py`, rows "EnvWorkers" and "EnvWorkers, default BLAS threads"; figures
     in DESIGN.md), so this is a precaution, not a speed-up."""
     saved = {k: os.environ.get(k) for k in _THREAD_VARS}
     os.environ.update({k: "1" for k in _THREAD_VARS})

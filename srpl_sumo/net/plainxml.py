@@ -149,7 +149,7 @@ def restore_lane_shapes(net_file: Path, plan: NetworkPlan) -> int:
 SHAPE_TOLERANCE_M = 0.05
 """Lane shapes written into the network are simplified to this tolerance: SUMO computes junction
 foes from the internal lanes' shapes at every load, and its load time grows with their point count
-(figures in DESIGN.md; `benchmarks/bench_env.py` reports reset times); the length attribute keeps the
+(figures in DESIGN.md; `benchmarks/perf/bench_env.py` reports reset times); the length attribute keeps the
 unsimplified source length."""
 
 

@@ -8,7 +8,7 @@ wheel whose maxima MetaDrive draws per scenario, with the engine cut above 80 km
 - `metadrive_vehicle_forces(i)`: the engine and brake forces MetaDrive draws for scenario index i, the same
   numbers (its seeding chain reproduced, see `_legacy_seeded`).
 - `MetaDriveEgoParams`: the vehicle's facts and the constants fitted to MetaDrive's measured response
-  (`benchmarks/fit_metadrive_ego.py` writes them to `metadrive_ego_fit.json`, read by `load_fit`).
+  (`benchmarks/peers/fit_metadrive_ego.py` writes them to `metadrive_ego_fit.json`, read by `load_fit`).
 - `MetaDriveEgo`: the same interface as `sim.ego.BicycleModel` (`step`, `set_pose`, `.state`), but the
   action is MetaDrive's [steering, throttle_brake] and the step is 5 substeps of 0.02 s, as MetaDrive's.
 """
@@ -90,7 +90,7 @@ class MetaDriveEgoParams:
     dt_s: float = 0.1
     substeps: int = 5
     gravity_mps2: float = 9.81
-    # ---- fitted (benchmarks/fit_metadrive_ego.py); the defaults are the physical first guesses
+    # ---- fitted (benchmarks/peers/fit_metadrive_ego.py); the defaults are the physical first guesses
     engine_gain: float = 1.0
     """Scale of the engine impulse (engine force x substep, per wheel)."""
     brake_gain: float = 1.0

@@ -51,7 +51,7 @@ class SumoOptions:
     warm_reset: bool = True
     """Loading the scenario that is in memory already clears it instead (every vehicle unsubscribed and
     removed, one empty step) and the new episode runs on from there: a reset several times faster than
-    loading the real nets again (`benchmarks/bench_env.py`, cold / warm reset column; figures in DESIGN.md).
+    loading the real nets again (`benchmarks/perf/bench_env.py`, cold / warm reset column; figures in DESIGN.md).
     Nothing in the co-simulation reads SUMO's clock or draws from its RNG (sigma 0, speedDev 0, given
     departures), and episodes are bit-identical to ones after a full load (tests/sim/test_warm_reset.py). SUMO's own `simulation.loadState` is not used: it rewinds the
     clock, and SUMO's per-edge memory of failed insertions (keyed by time) then refuses vehicles that a

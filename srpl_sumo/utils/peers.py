@@ -3,7 +3,7 @@
 A peer's Python is, in this order: the path given (a `--metadrive-python` / `--omnisafe-python` flag), the
 environment variable (`SRPL_METADRIVE_PYTHON`, `SRPL_OMNISAFE_PYTHON`), or the git-ignored default inside the
 project (`.peers/metadrive/venv/bin/python`, `.peers/omnisafe/venv/bin/python`), which the setup scripts fill
-(`../shared/tools/metadrive_peer/setup.sh .peers/metadrive`, `benchmarks/omnisafe_peer/setup.sh .peers/omnisafe`).
+(`../shared/tools/metadrive_peer/setup.sh .peers/metadrive`, `benchmarks/peers/omnisafe_peer/setup.sh .peers/omnisafe`).
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ EGO_STATE = slice(12, 19)
 NAVIGATION = slice(19, 41)
 LIDAR = slice(41, 161)
 BLOCKS = {"side_detector": SIDE, "ego_state": EGO_STATE, "navigation": NAVIGATION, "lidar": LIDAR}
-"""The four blocks the agreement check reports (`benchmarks/md_observation.py`)."""
+"""The four blocks the agreement check reports (`benchmarks/peers/md_observation.py`)."""
 
 DISCRETE_LEN_M = 2.0  # TrajectoryNavigation.DISCRETE_LEN: checkpoint spacing along the route
 NUM_WAY_POINT = 10  # TrajectoryNavigation.NUM_WAY_POINT: checkpoints taken; the first is skipped

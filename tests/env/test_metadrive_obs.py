@@ -268,7 +268,7 @@ def test_agreement_check_stages_gpudrive_json_as_scenarionet_for_metadrive(share
     import sys
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks" / "peers"))
     import md_observation
 
     from srpl_sumo.scenario import load

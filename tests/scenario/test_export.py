@@ -81,7 +81,7 @@ MD_PEER = find_peer_python("metadrive")
 def test_metadrive_loads_an_exported_gpudrive_scene_and_drives_it(shared_scenarios, tmp_path):
     export_scenarios(iter_scenarios([shared_scenarios / "womd_gpudrive" / LATE_EGO]), tmp_path)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    replay = subprocess.run([str(MD_PEER), str(ROOT / "benchmarks" / "metadrive_replay_side.py"), str(tmp_path)],
+    replay = subprocess.run([str(MD_PEER), str(ROOT / "benchmarks" / "peers" / "metadrive_replay_side.py"), str(tmp_path)],
                             capture_output=True, text=True, timeout=600, env=env, check=False)
     row = json.loads(replay.stdout.splitlines()[-1])
     assert "error" not in row, row

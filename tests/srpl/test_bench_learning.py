@@ -1,11 +1,11 @@
-"""benchmarks/bench_learning.py: agent names and ablation variants resolve to valid, distinct configs."""
+"""benchmarks/learning/bench_learning.py: agent names and ablation variants resolve to valid, distinct configs."""
 
 import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks" / "learning"))
 
 import bench_learning as bl
 

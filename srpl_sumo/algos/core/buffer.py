@@ -30,7 +30,7 @@ class RolloutBatch(NamedTuple):
 
 def random_batch(samples: int, obs_dim: int, act_dim: int, seed: int = 0) -> RolloutBatch:
     """A batch of random values with a real batch's shapes, for timing an update (its cost depends on shapes
-    only): the plan's calibration and `benchmarks/bench_update.py`."""
+    only): the plan's calibration and `benchmarks/perf/bench_update.py`."""
     g = torch.Generator().manual_seed(seed)
     return RolloutBatch(torch.rand(samples, obs_dim, generator=g), torch.randn(samples, act_dim, generator=g),
                         torch.randn(samples, generator=g) - 3.0, torch.randn(samples, generator=g),

@@ -15,7 +15,7 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 def adam(params, lr: float) -> torch.optim.Adam:
     """Adam with torch's fused kernel where the device has one (CPU since torch 2.4), else the reference loop.
 
-    The fused step is the faster on CPU (`benchmarks/bench_update.py`; figures in DESIGN.md). Results differ
+    The fused step is the faster on CPU (`benchmarks/perf/bench_update.py`; figures in DESIGN.md). Results differ
     from the reference loop only by float rounding.
     """
     params = list(params)
