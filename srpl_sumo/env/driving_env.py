@@ -16,7 +16,7 @@ from ..net.screening import unroutable_reason
 from ..scenario.model import Scenario
 from ..scenario.validate import screen_reason
 from ..sim.ego import BicycleModel, EgoState
-from ..sim.geometry import box_circles, box_corners, boxes_overlap
+from ..sim.geometry import box_circles, boxes_overlap
 from ..sim.metadrive_ego import MetaDriveEgo, load_fit
 from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
@@ -297,7 +297,7 @@ class ScenarioDrivingEnv(gym.Env):
         s_prev = ep.s_m
         ep.s_m, ep.lat_m, ep.ref_heading = prep.reference.project(state.x, state.y, s_prev)
         ep.s_max_m = max(ep.s_max_m, ep.s_m)
-        ego_box = box_corners(state.x, state.y, state.heading, prep.ego_params.length_m, prep.ego_params.width_m)[0]
+        ego_box = _ego_box(state.x, state.y, state.heading, prep.ego_params.length_m, prep.ego_params.width_m)
         circles = box_circles(frame.corners)
         hit = _crashes(ego_box, frame.corners, circles, prep.ego_radius_m)
         outside = int((~prep.converted.drivable.contains(ego_box)).sum())
@@ -435,6 +435,17 @@ class ScenarioDrivingEnv(gym.Env):
 
 
 _NO_KINDS = np.zeros(0, np.int64)
+
+
+def _ego_box(x: float, y: float, heading: float, length_m: float, width_m: float) -> np.ndarray:
+    """`box_corners` of one box (4, 2) in scalar arithmetic: the same operations in the same order (the same
+    values), without a dozen numpy calls on one-element arrays each step."""
+    c, s = float(np.cos(heading)), float(np.sin(heading))
+    half_l, half_w = 0.5 * float(length_m), 0.5 * float(width_m)
+    lx, ly = half_l * c, half_l * s
+    wx, wy = -half_w * s, half_w * c
+    return np.array(((x + lx + wx, y + ly + wy), (x - lx + wx, y - ly + wy),
+                     (x - lx - wx, y - ly - wy), (x + lx - wx, y + ly - wy)))
 
 
 

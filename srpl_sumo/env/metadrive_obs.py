@@ -226,6 +226,14 @@ def circle_ranges(x: float, y: float, directions: np.ndarray, centres: np.ndarra
     return np.minimum(np.where(hit, t, range_m).min(axis=1, initial=range_m), range_m)
 
 
+def in_range(x: float, y: float, centres: np.ndarray, radius_m: float, range_m: float) -> np.ndarray:
+    """Which circles a beam of `range_m` from (x, y) can meet: a farther one reads `range_m` on every beam. When
+    some can, `circle_ranges` gets all of them (the matrix product's rounding depends on its shape)."""
+    dx, dy = centres[:, 0] - x, centres[:, 1] - y
+    reach = range_m + radius_m + 1e-6
+    return dx * dx + dy * dy <= reach * reach
+
+
 def metadrive_vehicle_boxes(corners: np.ndarray, kind: np.ndarray) -> np.ndarray:
     """Vehicle boxes resized to their MetaDrive class (by logged length), other boxes as they are."""
     out = np.array(corners, dtype=np.float64).reshape(-1, 4, 2)
@@ -325,9 +333,10 @@ class MetaDriveObservation:
             keep = ~ped
             out = self.lidar.scan(x, y, heading, c[keep], (centre[keep], radius[keep]))
         if ped is not None and ped.any():
-            ch, sh = math.cos(heading), math.sin(heading)
-            dirs = np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
-            out = np.minimum(out, circle_ranges(x, y, dirs, centre[ped], PEDESTRIAN_RADIUS_M, self._lidar_range_m))
+            people = centre[ped]
+            if in_range(x, y, people, PEDESTRIAN_RADIUS_M, self._lidar_range_m).any():  # all of them: same values
+                out = np.minimum(out, circle_ranges(x, y, self._beam_directions(heading), people,
+                                                    PEDESTRIAN_RADIUS_M, self._lidar_range_m))
         return out / self._lidar_range_m
 
     def replay_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -353,14 +362,23 @@ class MetaDriveObservation:
             return self._empty_lidar
         corners, centres, radii = self.replay_table()
         keep = rows[self._keep[rows]]
-        out = self.lidar.scan(x, y, heading, corners[keep, log_step], (centres[keep, log_step], radii[keep, log_step]))
+        near_c, near_r = centres[keep, log_step], radii[keep, log_step]
+        near = in_range(x, y, near_c, near_r, self._lidar_range_m)
+        if not near.all():  # gather only the boxes in range (the lidar's own cull, done before the gather)
+            keep, near_c, near_r = keep[near], near_c[near], near_r[near]
+        out = self.lidar.scan(x, y, heading, corners[keep, log_step], (near_c, near_r))
         ped = rows[self._pedestrian[rows]]
         if len(ped):
-            ch, sh = math.cos(heading), math.sin(heading)
-            dirs = np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
-            out = np.minimum(out, circle_ranges(x, y, dirs, centres[ped, log_step], PEDESTRIAN_RADIUS_M,
-                                                self._lidar_range_m))
+            people = centres[ped, log_step]
+            if in_range(x, y, people, PEDESTRIAN_RADIUS_M, self._lidar_range_m).any():  # all of them: same values
+                out = np.minimum(out, circle_ranges(x, y, self._beam_directions(heading), people,
+                                                    PEDESTRIAN_RADIUS_M, self._lidar_range_m))
         return out / self._lidar_range_m
+
+    def _beam_directions(self, heading: float) -> np.ndarray:
+        """(B, 2) unit vectors of the lidar beams at the ego heading."""
+        ch, sh = math.cos(heading), math.sin(heading)
+        return np.stack([self._beam_cos * ch - self._beam_sin * sh, self._beam_sin * ch + self._beam_cos * sh], axis=1)
 
     def _navigation(self, obs: np.ndarray, x: float, y: float, heading: float, long_m: float, lat_m: float) -> None:
         """`TrajectoryNavigation.update_localization`: 9 checkpoints (both slots the forward projection), lateral,
