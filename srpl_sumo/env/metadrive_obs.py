@@ -254,6 +254,7 @@ class MetaDriveObservation:
                  logged_corners: np.ndarray | None = None) -> None:
         self.route = MetaDriveRoute(route_xy)
         self.checkpoints = self.route.checkpoints()
+        self._checkpoints_padded = np.vstack([self.checkpoints, np.repeat(self.checkpoints[-1:], NUM_WAY_POINT, 0)])
         self.max_lateral_dist_m = float(max_lateral_dist_m)
         self.lidar = Lidar(lidar or RangeSensorConfig(120, 50.0))
         self.side = SideDetector(simplify_segments(line_segments), side_detector or RangeSensorConfig(12, 50.0))
@@ -385,8 +386,7 @@ class MetaDriveObservation:
         heading to the route, two zeros."""
         ck = self.checkpoints
         nxt = min(max(int(long_m / DISCRETE_LEN_M) + 1, 0), len(ck) - 1)
-        idx = np.minimum(np.arange(nxt + 1, nxt + NUM_WAY_POINT), len(ck) - 1)
-        d = ck[idx] - (x, y)
+        d = self._checkpoints_padded[nxt + 1:nxt + NUM_WAY_POINT] - (x, y)  # the last repeated past the end
         norm = np.hypot(d[:, 0], d[:, 1])
         d = d * np.where(norm > NAVI_POINT_DIST_M, NAVI_POINT_DIST_M / np.maximum(norm, 1e-12), 1.0)[:, None]
         forward = d[:, 0] * math.cos(heading) + d[:, 1] * math.sin(heading)

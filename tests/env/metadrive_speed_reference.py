@@ -68,3 +68,26 @@ def reference_lidar_replayed(md, x: float, y: float, heading: float, rows: np.nd
         out = np.minimum(out, circle_ranges(x, y, dirs, centres[ped, log_step], PEDESTRIAN_RADIUS_M,
                                             md._lidar_range_m))
     return out / md._lidar_range_m
+
+
+def reference_navigation(md, obs: np.ndarray, x: float, y: float, heading: float, long_m: float,
+                         lat_m: float) -> None:
+    """`MetaDriveObservation._navigation` at b76d2cb: checkpoint indices clipped with numpy each step."""
+    import math
+
+    from srpl_sumo.env.metadrive_obs import DISCRETE_LEN_M, NAVI_POINT_DIST_M, NUM_WAY_POINT
+
+    ck = md.checkpoints
+    nxt = min(max(int(long_m / DISCRETE_LEN_M) + 1, 0), len(ck) - 1)
+    idx = np.minimum(np.arange(nxt + 1, nxt + NUM_WAY_POINT), len(ck) - 1)
+    d = ck[idx] - (x, y)
+    norm = np.hypot(d[:, 0], d[:, 1])
+    d = d * np.where(norm > NAVI_POINT_DIST_M, NAVI_POINT_DIST_M / np.maximum(norm, 1e-12), 1.0)[:, None]
+    forward = d[:, 0] * math.cos(heading) + d[:, 1] * math.sin(heading)
+    value = (forward / NAVI_POINT_DIST_M + 1.0) / 2.0
+    obs[19:37:2] = value
+    obs[20:37:2] = value
+    obs[37] = (lat_m / md.max_lateral_dist_m + 1.0) / 2.0
+    rel = md.route.heading_at(long_m) - heading
+    obs[38] = (math.atan2(math.sin(rel), math.cos(rel)) / math.pi + 1.0) / 2.0
+    obs[39:41] = 0.0

@@ -36,13 +36,14 @@ def _drive(env, index: int, policy_rng, steps: int) -> int:
 @pytest.mark.parametrize("folder", ["womd_scenarionet", "nuscenes_scenarionet"])
 @pytest.mark.parametrize("control", ["policy", "log_replay"])
 def test_events_rules_and_lidar_equal_main_along_real_drives(shared_scenarios, tmp_path, folder, control):
-    from env.metadrive_speed_reference import ReferenceContinuousLines, reference_events, reference_lidar_replayed
+    from env.metadrive_speed_reference import (ReferenceContinuousLines, reference_events, reference_lidar_replayed,
+                                               reference_navigation)
 
     files = [f for f in sorted(find_scenario_files([shared_scenarios / folder])) if "scene-0553" not in f.name][:3]
     env = ScenarioDrivingEnv(scenarios=[str(f) for f in files], traffic="replay", cache_root=tmp_path,
                              config=task_config("metadrive", ego_control=control))
-    counts = {"steps": 0, "crash": 0, "on_line": 0, "lidar_hits": 0}
-    fast_events, fast_lidar = env._events, None
+    counts = {"steps": 0, "crash": 0, "on_line": 0, "lidar_hits": 0, "navigation": 0}
+    fast_events, fast_lidar, fast_navigation = env._events, None, None
 
     def events(state, frame, sim_error):
         ep = env.ep
@@ -76,14 +77,21 @@ def test_events_rules_and_lidar_equal_main_along_real_drives(shared_scenarios, t
         counts["lidar_hits"] += int((out < 1.0).sum())
         return out
 
+    def navigation(obs, x, y, heading, long_m, lat_m):
+        ref = obs.copy()
+        reference_navigation(env.prep.metadrive_observation, ref, x, y, heading, long_m, lat_m)
+        fast_navigation(obs, x, y, heading, long_m, lat_m)
+        np.testing.assert_array_equal(obs[19:41], ref[19:41])
+        counts["navigation"] += 1
+
     env._events = events
     rng = np.random.default_rng(2)
     for index in range(len(files)):
         env.reset(seed=0, options={"scenario_index": index})
         md = env.prep.metadrive_observation
-        fast_lidar = md._lidar_replayed
-        md._lidar_replayed = lidar
+        fast_lidar, fast_navigation = md._lidar_replayed, md._navigation
+        md._lidar_replayed, md._navigation = lidar, navigation
         _drive(env, index, rng, 80)
-        md._lidar_replayed = fast_lidar
+        md._lidar_replayed, md._navigation = fast_lidar, fast_navigation
     env.close()
-    assert counts["steps"] >= 60 and counts["lidar_hits"] > 0
+    assert counts["steps"] >= 60 and counts["lidar_hits"] > 0 and counts["navigation"] >= counts["steps"]
