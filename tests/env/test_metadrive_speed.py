@@ -36,8 +36,12 @@ def _drive(env, index: int, policy_rng, steps: int) -> int:
 @pytest.mark.parametrize("folder", ["womd_scenarionet", "nuscenes_scenarionet"])
 @pytest.mark.parametrize("control", ["policy", "log_replay"])
 def test_events_rules_and_lidar_equal_main_along_real_drives(shared_scenarios, tmp_path, folder, control):
-    from env.metadrive_speed_reference import (ReferenceContinuousLines, reference_events, reference_lidar_replayed,
-                                               reference_navigation)
+    from env.metadrive_speed_reference import (
+        ReferenceContinuousLines,
+        reference_events,
+        reference_lidar_replayed,
+        reference_navigation,
+    )
 
     files = [f for f in sorted(find_scenario_files([shared_scenarios / folder])) if "scene-0553" not in f.name][:3]
     env = ScenarioDrivingEnv(scenarios=[str(f) for f in files], traffic="replay", cache_root=tmp_path,
