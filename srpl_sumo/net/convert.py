@@ -147,7 +147,7 @@ def _build(scenario: Scenario, s: NetSettings, out: Path) -> None:
     seconds["netconvert"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    drivable = build_drivable_area(scenario, s)
+    drivable = build_drivable_area(scenario, s, graph)
     drivable.save(out / DRIVABLE_NAME)
     seconds["drivable"] = time.perf_counter() - t
 

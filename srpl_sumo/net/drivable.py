@@ -16,7 +16,8 @@ import shapely
 from ..scenario.model import Scenario
 from ..utils.io import atomic_write
 from . import road_surface
-from .lane_graph import _clean_xy, _lane_width
+from .junction_area import junction_interiors
+from .lane_graph import LaneGraph, _clean_xy, _lane_width, build_lane_graph
 from .settings import NetSettings
 from .shapes import boundary_segments, polygon_from, robust_union
 
@@ -98,11 +99,13 @@ def _lane_surfaces(scenario: Scenario, s: NetSettings) -> list:
     return parts
 
 
-def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None) -> DrivableArea:
+def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None,
+                        graph: LaneGraph | None = None) -> DrivableArea:
     """The road surface: lane surfaces (centreline buffered by width/2 + margin, or the data's lane
     polygon), shoulders up to a road edge, uncovered gaps between lane groups, data-marked road areas
-    (driveways, car parks), faces of closed road-edge outlines, and where moving logged vehicles drove
-    (see `road_surface`); slivers closed, simplified."""
+    (driveways, car parks), faces of closed road-edge outlines, junction interiors (`junction_area`;
+    `graph`: the scenario's lane graph, built here when not given), and where moving logged vehicles
+    drove (see `road_surface`); slivers closed, simplified."""
     s = settings or NetSettings()
     parts = _lane_surfaces(scenario, s)
     lane_surface, dropped = robust_union(parts)
@@ -116,6 +119,8 @@ def build_drivable_area(scenario: Scenario, settings: NetSettings | None = None)
         for area in scenario.map.other_areas:
             if area.kind.lower() in _ROAD_AREA_KINDS and len(area.points) >= 3:
                 parts.append(polygon_from(area.points))
+    if s.drivable_junction_interiors:
+        parts.extend(junction_interiors(graph or build_lane_graph(scenario, s), kerbs))
     evidence = road_surface.vehicle_evidence(scenario, s)
     if evidence is not None:
         parts.append(evidence)

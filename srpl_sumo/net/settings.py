@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from ..utils import checks
 
-CONVERTER_VERSION = "5"
+CONVERTER_VERSION = "6"
 """Bumped whenever the conversion changes its output for the same scenario and settings."""
 
 
@@ -63,6 +63,9 @@ class NetSettings:
     drivable_road_edge_rings: bool = True
     """Closed road-edge rings fill by the even-odd rule: drivable-area outlines whole, other rings
     where lanes or logged drives lie inside (see `road_surface.ring_faces`)."""
+    drivable_junction_interiors: bool = True
+    """Fill each junction's interior (its lane surfaces' hull, cut by road edges) as road
+    (`junction_area`)."""
     drivable_from_logged_vehicles: bool = True
     """Where moving logged vehicles other than the ego drove is road (car-park aisles, driveways, lanes
     missing from the map)."""
