@@ -218,12 +218,27 @@ def junction_route(track: Track, edges: tuple[str, ...], net, connections: dict[
     return best
 
 
+def beside_route(track: Track, plan: VehiclePlan, net, connections: dict[tuple[str, str], list[np.ndarray]],
+                 settings: NetSettings) -> tuple[tuple[str, ...], float] | None:
+    """The matched route of a drive that runs one lane beside it (a lane the map leaves out, e.g. a kerb-side
+    lane next to the only mapped one): its share of valid positions within `route_fit_m` plus one
+    `default_lane_width_m`, when that reaches `route_min_fit` and the drive stays on the drivable area."""
+    if not plan.route_connected or not plan.route_edges or plan.valid_fraction_on_road < settings.off_map_fraction:
+        return None
+    xy = track.xy[track.valid & np.isfinite(track.x) & np.isfinite(track.y)]
+    fit = _fit_all(xy, plan.route_edges, net, connections, settings.route_fit_m + settings.default_lane_width_m)
+    return (plan.route_edges, fit) if fit >= settings.route_min_fit else None
+
+
 def _ego_through_junction(t: Track, plan: VehiclePlan, net, connections: dict[tuple[str, str], list[np.ndarray]],
                           s: NetSettings) -> VehiclePlan:
-    """The ego's plan with a junction route (`junction_route`) when the matched route is not used."""
+    """The ego's plan with a junction route (`junction_route`), else the matched route one lane over
+    (`beside_route`), when the matched route is not used."""
     if plan.route_id or plan.kind == "off_map":
         return plan
     found = junction_route(t, plan.route_edges if plan.route_connected else (), net, connections, s)
+    if found is None:
+        found = beside_route(t, plan, net, connections, s)
     if found is None:
         return plan
     edges, fit = found
