@@ -2,7 +2,7 @@
 `tests/net/test_road_surface.py::_beyond_edges`) that the drivable area leaves out, without and with the
 junction-interior fill (`NetSettings.drivable_junction_interiors`).
 
-    python benchmarks/drivable_beyond_edges.py PATH [PATH ...]
+    python benchmarks/checks/drivable_beyond_edges.py PATH [PATH ...]
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def main() -> int:

@@ -1,6 +1,6 @@
 """`expert_other_egos.py` results by folder: SR, OOR, mean cost, refusals by cause.
 
-    python benchmarks/other_egos_table.py --scenarios ../shared/scenarios ../shared/scenarios_extra \
+    python benchmarks/checks/other_egos_table.py --scenarios ../shared/scenarios ../shared/scenarios_extra \
         --csv runs/other_egos_paper.csv [rerun.csv ...]
 
 Rows of a later CSV replace those of an earlier one with the same `scenario_id` (a rerun of a few scenes).
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def main() -> int:
