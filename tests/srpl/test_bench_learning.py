@@ -13,7 +13,7 @@ import bench_learning as bl
 def test_agents_and_variants_build_distinct_valid_configs(tmp_path):
     args = bl.main.__globals__["argparse"].Namespace(traffic="reactive", steps=1000, steps_per_epoch=500, workers=1,
                                                      cost_limit=1.0, torch_threads=1, hidden=[8],
-                                                     rules="metadrive")
+                                                     rules="metadrive", task="paper")
     agents = [bl.parse_agent("ppo_lag"), bl.parse_agent("S-PPO_LAG")] + \
         [bl.parse_agent(f"s-ppo_lag:{v}") for v in bl.VARIANTS]
     configs = [bl.make_config(a, 3, {"synthetic": "womd-like"}, args) for a in agents]
