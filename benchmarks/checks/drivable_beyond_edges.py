@@ -7,6 +7,7 @@ junction-interior fill (`NetSettings.drivable_junction_interiors`).
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -14,6 +15,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("paths", nargs="+", help="scenario files or folders")
+    args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "tests" / "net"))
     from test_road_surface import _beyond_edges
@@ -24,7 +28,7 @@ def main() -> int:
 
     total = off_before = off_after = 0
     changed = []
-    for f in find_scenario_files(sys.argv[1:]):
+    for f in find_scenario_files(args.paths):
         try:
             s = load(f)
         except ScenarioError as e:

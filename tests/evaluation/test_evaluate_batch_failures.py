@@ -23,10 +23,10 @@ def test_a_scene_failing_mid_batch_leaves_every_other_row(shared_scenarios, tmp_
 
     real_build = convert_module.build_drivable_area
 
-    def build(scenario, settings=None):
+    def build(scenario, *args, **kwargs):
         if scenario.scenario_id == broken or broken in str(scenario.source_path):
             raise shapely.errors.GEOSException("TopologyException: Ring edge missing at 1 2")
-        return real_build(scenario, settings)
+        return real_build(scenario, *args, **kwargs)
 
     monkeypatch.setattr(convert_module, "build_drivable_area", build)
     out = tmp_path / "rows.csv"
