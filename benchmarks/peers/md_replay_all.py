@@ -6,7 +6,7 @@ list): one ScenarioEnv over the folder, the logged ego replayed (ReplayEgoCarPol
 Prints the counts (files read, scenes exported, refused with reasons, loaded, replayed to the ego's last
 logged step, largest end-position error) and writes the per-scene rows to --csv.
 
-    python benchmarks/peers/md_replay_all.py --metadrive-python PATH --out /tmp/md_export --csv reports/md_replay.csv
+    python benchmarks/peers/md_replay_all.py --metadrive-python PATH --out runs/md_export --csv reports/md_replay.csv
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """No tracked file names a folder of one machine: peers, data and outputs are found where the user says.
 
-What counts: a home folder of a named user (POSIX `/home/NAME/`, macOS `/Users/NAME/`), the root user's
-home, the `/work/` tree of the machine this project was built on, and a Windows drive path (`C:\\...`).
-Documented placeholders pass: a user segment written `<user>`, `$USER` / `${USER}` or `USER`, and the
-drive path `C:\\path\\to\\...`. Binary files are skipped. Project-relative paths (`.peers/...`,
-`../shared/...`) and `/tmp` examples are no machine path.
+What counts: a home folder of a named user (POSIX `home`, macOS `Users`, then the user's name), the root
+user's home, the `work` tree of the machine this project was built on, the machine's temporary folder
+(`tmp`: outputs go to the git-ignored `runs/` or a folder the user names), and a Windows drive path. Documented
+placeholders pass: a user segment written `<user>`, `$USER` / `${USER}` or `USER`, and the drive path
+`C:` + `\\path\\to\\...`. Binary files are skipped. Project-relative paths (`.peers/...`, `../shared/...`) are
+no machine path. The examples below are built from pieces so that this file names no machine path itself.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ ROOT = Path(__file__).resolve().parents[2]
 _USER = r"(?!<[^>/]+>|\$\{?\w+\}?/|USER/)[^/\s\"'`]+"
 _PATTERNS = {
     "home folder": re.compile(r"(?<![\w.~-])/(?:home|Users)/" + _USER + "/"),
-    "root's home": re.compile(r"(?<![\w.~-])/root/"),
-    "this machine's /work tree": re.compile(r"(?<![\w.~-])/wo" r"rk/"),
+    "root's home": re.compile(r"(?<![\w.~-])/ro" r"ot/"),
+    "this machine's work tree": re.compile(r"(?<![\w.~-])/wo" r"rk/"),
+    "the machine's temporary folder": re.compile(r"(?<![\w.~-])/t" r"mp/"),
     "Windows drive": re.compile(r"(?<![\w])[A-Za-z]:(?:\\\\|\\)(?!path\\)[\w$][\w$.-]+"),
 }
 
@@ -49,8 +51,6 @@ def test_no_tracked_file_names_a_machine_path():
     for path in files:
         if not path.is_file():
             continue  # deleted in the working tree
-        if path == Path(__file__).resolve():
-            continue  # its examples are the cases the two tests below check
         data = path.read_bytes()
         if b"\0" in data[:8192]:
             continue
@@ -60,16 +60,17 @@ def test_no_tracked_file_names_a_machine_path():
 
 
 @pytest.mark.parametrize("line", [
-    "VENV=/wo" "rk/omnisafe_peer/bin/python", "see /home/alice/venv/bin/python", "cd /root/src",
-    "/Users/bob/Library/x", r"C:\Users\bob\venv", r'"D:\\data\\scenes"', "(/wo" "rk/metadrive_peer)",
+    "VENV=/wo" "rk/omnisafe_peer/bin/python", "see /ho" "me/alice/venv/bin/python", "cd /ro" "ot/src",
+    "/Us" "ers/bob/Library/x", "C:" r"\Users\bob\venv", '"D:' r'\\data\\scenes"', "(/wo" "rk/metadrive_peer)",
+    "--out /t" "mp/md_export",
 ])
 def test_machine_paths_are_found(line):
     assert machine_paths(line)
 
 
 @pytest.mark.parametrize("line", [
-    "/home/<user>/venv", "/home/$USER/venv", "/home/${USER}/x", "/home/USER/x", r"C:\path\to\venv",
-    ".peers/omnisafe/venv/bin/python", "../shared/scenarios", "/tmp/run", "a/work/b", "https://x.org/home/a/b",
+    "/ho" "me/<user>/venv", "/ho" "me/$USER/venv", "/ho" "me/${USER}/x", "/ho" "me/USER/x", "C:" r"\path\to\venv",
+    ".peers/omnisafe/venv/bin/python", "../shared/scenarios", "runs/md_export", "a/wo" "rk/b", "https://x.org/ho" "me/a/b",
     "re.compile(r'x:\\d')", "~/.cache/x",
 ])
 def test_placeholders_and_relative_paths_pass(line):
