@@ -266,7 +266,6 @@ class ScenarioDrivingEnv(gym.Env):
         if self.prep is None:
             raise RuntimeError("step() before reset()")
         self.ep.t += 1
-        self._remember_action(action)
         state = self._advance_ego(action)
         t0 = time.perf_counter()
         frame, sim_error = self._advance_traffic()
@@ -288,12 +287,22 @@ class ScenarioDrivingEnv(gym.Env):
 
     # ------------------------------------------------------------------ the step's hooks, in order
     def _advance_ego(self, action: np.ndarray) -> EgoState:
+        """The action (clipped to [-1, 1]) drives the ego model; under log replay the ego takes its logged pose. The
+        `metadrive` observation reads of the step before the action sent and the heading: under log replay MetaDrive's
+        ego keeps (0, 0) and resets its previous heading with every pose it is given."""
+        remember = self.config.observation == "metadrive"
         if self.config.ego_control == "log_replay":
+            if remember:
+                self.ep.last_action = (0.0, 0.0)
+                self.ep.prev_heading = float(self.prep.ego_log[min(self.ep.t, len(self.prep.ego_log) - 1), 2])
             return self._replay_pose(self.ep.t)
-        a = np.asarray(action, dtype=np.float64).reshape(2)
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        if remember:
+            self.ep.last_action = (float(a[0]), float(a[1]))
+            self.ep.prev_heading = self.ego.state.heading
         # `action="metadrive"`: [steering, throttle_brake]; `paper`: [acceleration, steering]
         steer, pedal = (a[0], a[1]) if self.config.action == "metadrive" else (a[1], a[0])
-        self.ep.steering_cmd = min(max(float(steer), -1.0), 1.0)
+        self.ep.steering_cmd = float(steer)
         if self.config.ego_model == "metadrive":  # MetaDriveEgo takes MetaDrive's order, BicycleModel the paper's
             return self.ego.step(np.array((steer, pedal)))
         return self.ego.step(np.array((pedal, steer)))
@@ -411,19 +420,6 @@ class ScenarioDrivingEnv(gym.Env):
         s = self.ego.state
         near_route = abs(self.ep.lat_m) < self.config.on_route_lateral_m  # last projection: one step old
         self.sumo_ego.place(s.x, s.y, s.heading, s.speed_mps, on_route=near_route)
-
-    def _remember_action(self, action: np.ndarray) -> None:
-        """What the `metadrive` observation reads of the step before: the action sent (clipped) and the heading.
-        Under log replay MetaDrive's ego keeps (0, 0) and resets its previous heading with every pose it is given."""
-        if self.config.observation != "metadrive":
-            return
-        if self.config.ego_control == "log_replay":
-            self.ep.last_action = (0.0, 0.0)
-            self.ep.prev_heading = float(self.prep.ego_log[min(self.ep.t, len(self.prep.ego_log) - 1), 2])
-            return
-        a = np.asarray(action, dtype=np.float64).reshape(2)
-        self.ep.last_action = (min(max(float(a[0]), -1.0), 1.0), min(max(float(a[1]), -1.0), 1.0))
-        self.ep.prev_heading = self.ego.state.heading
 
     def _observe(self, frame, state: EgoState | None = None, heading_error: float | None = None,
                  circles: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
