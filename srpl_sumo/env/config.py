@@ -51,6 +51,10 @@ class DrivingConfig:
     """End the episode on a crash (the cost is paid either way)."""
     out_of_road_corners: int = 1
     """Out of road when at least this many of the 4 footprint corners lie outside the drivable area."""
+    logged_drive_is_road: bool = True
+    """Where this task's own logged driver drove (its footprints along the log) counts as road for the
+    out-of-road test, as other vehicles' drives already do in the area; the observation does not see it
+    (the side detector reads the map's area only, so the log's future stays hidden). docs/real_scenes.md."""
     lidar: RangeSensorConfig = field(default_factory=lambda: RangeSensorConfig(120, 50.0))
     """Lidar to objects."""
     side_detector: RangeSensorConfig = field(default_factory=lambda: RangeSensorConfig(12, 50.0))

@@ -333,7 +333,7 @@ class ScenarioDrivingEnv(gym.Env):
         ego_box = _ego_box(state.x, state.y, state.heading, prep.ego_params.length_m, prep.ego_params.width_m)
         circles = box_circles(frame.corners)
         hit = _crashes(ego_box, frame.corners, circles, prep.ego_radius_m)
-        outside = int((~prep.converted.drivable.contains(ego_box)).sum())
+        outside = int(prep.outside_road(ego_box).sum())
         progress, lateral, on_line = self.rules.measure(prep, ep, state.x, state.y, s_prev, ego_box)
         crash = bool(hit.any())
         return StepEvents(progress_m=progress, heading_error_rad=_wrap(state.heading - ep.ref_heading),

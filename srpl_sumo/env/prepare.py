@@ -29,6 +29,8 @@ if TYPE_CHECKING:  # the network stage is imported only when a scenario is conve
 
 MIN_ROUTE_M = 1.0
 """A logged ego path shorter than this is a parked ego (its reference is a stub along its heading)."""
+LOGGED_DRIVE_MARGIN_M = 0.1
+"""The logged drive's footprints are grown by this, so that a replayed box's corners (on its outline) are inside."""
 
 
 @dataclass
@@ -52,6 +54,18 @@ class PreparedScenario:
     metadrive_observation: MetaDriveObservation | None = None
     """MetaDrive's 161-value observation (route, checkpoints, line index), built when `config.observation ==
     "metadrive"`."""
+    logged_drive: object | None = None
+    """The ego's own logged footprints (a prepared shapely geometry, grown by `LOGGED_DRIVE_MARGIN_M`), road
+    for the out-of-road test under `config.logged_drive_is_road`; None when off."""
+
+    def outside_road(self, corners: np.ndarray) -> np.ndarray:
+        """Which of `corners` (N, 2) lie off road: outside the drivable area and outside the logged drive."""
+        out = ~self.converted.drivable.contains(corners)
+        if self.logged_drive is not None and out.any():
+            import shapely
+
+            out[out] = ~shapely.contains_xy(self.logged_drive, corners[out, 0], corners[out, 1])
+        return out
 
     @property
     def ego_radius_m(self) -> float:
@@ -104,6 +118,7 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
     objects = LoggedObjects(scenario)
     log, first = ego_log(scenario)
     ego = scenario.ego
+    params = ego_params(config, ego.mean_length_m(), ego.mean_width_m())
     lines = continuous_line_segments(scenario)
     md_obs = None
     if config.observation == "metadrive":  # the side detector sees the same lines the metadrive rules test
@@ -113,10 +128,25 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
                                       logged_corners=objects.corners)
     return PreparedScenario(
         scenario=scenario, converted=converted, objects=objects, plans=reactive_plans(objects, converted.plans),
-        reference=reference_path(log), ego_params=ego_params(config, ego.mean_length_m(), ego.mean_width_m()),
+        reference=reference_path(log), ego_params=params,
         ego_log=log, first_step=first,
         side=SideDetector(np.asarray(converted.drivable.boundary_segments), config.side_detector),
         horizon_steps=math.ceil(config.horizon_factor * max(len(log) - 1, 1)),
         route_files=[str(converted.route_file)], ego_route_id=converted.ego_route_id or None,
         continuous_lines=ContinuousLines(lines), metadrive_observation=md_obs,
+        logged_drive=logged_drive(log, params) if config.logged_drive_is_road else None,
     )
+
+
+def logged_drive(log: np.ndarray, params: EgoParams):
+    """The union of the ego's footprints (the env's own size) at every logged pose, grown by
+    `LOGGED_DRIVE_MARGIN_M`, prepared for point tests: where this task's driver drove is road."""
+    import shapely
+
+    from ..utils.geometry import box_corners
+
+    n = len(log)
+    corners = box_corners(log[:, 0], log[:, 1], log[:, 2], np.full(n, params.length_m), np.full(n, params.width_m))
+    geom = shapely.union_all(shapely.polygons(corners)).buffer(LOGGED_DRIVE_MARGIN_M, quad_segs=2)
+    shapely.prepare(geom)
+    return geom

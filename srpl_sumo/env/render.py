@@ -233,7 +233,7 @@ class FrameRenderer:
         frame = np.array(img)
         if cfg.overlay:
             drivable = getattr(prep.converted, "drivable", None)
-            off_road = drivable is not None and not bool(drivable.contains(ego_box).all())
+            off_road = drivable is not None and bool(prep.outside_road(ego_box).any())
             self._overlay(frame, state, bool(hit.any()), off_road)
         return frame
 

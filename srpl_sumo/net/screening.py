@@ -2,7 +2,8 @@
 
 A scenario is screened out when its ego is parked (logged path under `MIN_EGO_PATH_M`, see
 `scenario.validate.screen_reason`) or when the network stage cannot route the ego's logged path
-(no connected route through the converted network explains it). Each reason is one line,
+(no connected route through the converted network explains it; an off-map ego when the drive is also
+almost never on the drivable area). Each reason is one line,
 `PATH: FIELD: reason`, like every other data error.
 """
 
@@ -12,17 +13,35 @@ import os
 from pathlib import Path
 from collections.abc import Sequence
 
+import numpy as np
+
 from ..scenario.errors import ScenarioError
 from ..scenario.model import Scenario
 from ..scenario.validate import screen_reason
 from .settings import NetSettings
 
 
+OFF_MAP_SHARE = 0.2
+"""An unroutable ego with less than this share of its logged positions on the drivable area drives off the
+mapped roads (a car park or driveway aisle that the map has no lane or area for)."""
+
+
 def unroutable_reason(scenario: Scenario, converted: object) -> str | None:
-    """One line when the converted scenario has no route for the ego, else None."""
+    """One line when the converted scenario has no route for the ego, else None. An ego that is also
+    (almost) never on the drivable area is named an off-map ego: the map has no road for its drive."""
     if getattr(converted, "ego_route_id", None):
         return None
-    return str(ScenarioError(scenario.source_path or scenario.scenario_id, f"tracks[{scenario.ego_id}]",
+    where = scenario.source_path or scenario.scenario_id
+    drivable = getattr(converted, "drivable", None)
+    ego = scenario.ego
+    ok = ego.valid & np.isfinite(ego.x) & np.isfinite(ego.y)
+    if drivable is not None and ok.any():
+        share = float(drivable.contains(np.stack([ego.x[ok], ego.y[ok]], axis=1)).mean())
+        if share < OFF_MAP_SHARE:
+            return str(ScenarioError(where, f"tracks[{scenario.ego_id}]",
+                                     f"off-map ego: {share:.0%} of its logged positions on the mapped road, and "
+                                     "no route explains it (a car park or driveway with no lane; no driving task)"))
+    return str(ScenarioError(where, f"tracks[{scenario.ego_id}]",
                              "ego path cannot be routed on the converted network (no driving task)"))
 
 
@@ -62,9 +81,11 @@ def screen_scenarios(items: Sequence[Scenario | str | os.PathLike], cache_root: 
 
 
 def screen_kind(reason: str) -> str:
-    """"parked ego", "unroutable ego" or "unreadable": the reason's class, for counts."""
+    """"parked ego", "off-map ego", "unroutable ego" or "unreadable": the reason's class, for counts."""
     if "parked ego" in reason:
         return "parked ego"
+    if "off-map ego" in reason:
+        return "off-map ego"
     if "cannot be routed" in reason:
         return "unroutable ego"
     return "unreadable"
