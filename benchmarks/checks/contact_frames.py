@@ -30,17 +30,17 @@ def main() -> int:
     sys.path.insert(0, str(ROOT))
     from PIL import Image
 
+    from offroad_probe import task_name
+
     from srpl_sumo.env import DrivingConfig, ScenarioDrivingEnv
-    from srpl_sumo.scenario import ScenarioError, load
+    from srpl_sumo.scenario import ScenarioError, load_task
     from srpl_sumo.utils.geometry import box_corners, boxes_overlap
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for task in args.tasks:
-        path, _, track = task.rpartition("@") if "@" in task else (task, "", "")
         try:
-            s = load(path)
-            s = s.with_ego(track) if track else s
+            s = load_task(task)
         except ScenarioError as e:
             print(f"{task}: FAILED: {e}")
             continue
@@ -62,7 +62,7 @@ def main() -> int:
                     in_log = in_log and bool(boxes_overlap(logged_ego, frame.corners).any())
                     if first is None:
                         first = t
-                        Image.fromarray(env.render()).save(out / f"{Path(path).stem}{'@' + track if track else ''}.png")
+                        Image.fromarray(env.render()).save(out / f"{task_name(task)}.png")
                 if term or trunc:
                     break
         finally:

@@ -8,6 +8,8 @@ TASK is a scenario file (its own ego) or FILE@TRACK (another logged vehicle as t
 the first of them, how far out the worst corner lies, whether the box centre is inside, whether the
 segment from the centre to that corner crosses a road edge (a kerb: the driver left the road) or not (the
 area misses road), and the distances from the centre to the nearest car-lane centreline and road edge.
+The area is the map's (`build_drivable_area`, the conversion's), without the task's own logged drive that the
+env's judge adds under `logged_drive_is_road`: the probe shows what the map misses.
 `--pics`: one PNG per task around the first step out (area grey, lane centrelines blue, road edges black,
 other vehicles' logged drives, i.e. the evidence, light orange; the ego's boxes, red where out).
 """
@@ -24,14 +26,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def task_scenario(task: str):
-    from srpl_sumo.scenario import load
-
-    path, _, track = task.rpartition("@") if "@" in task else (task, "", "")
-    s = load(path)
-    return s.with_ego(track) if track else s
-
-
 def probe(task: str, pics: Path | None, settings=None) -> dict:
     import shapely
 
@@ -41,7 +35,9 @@ def probe(task: str, pics: Path | None, settings=None) -> dict:
     from srpl_sumo.net.road_surface import edge_segments
     from srpl_sumo.utils.geometry import box_corners
 
-    s = task_scenario(task)
+    from srpl_sumo.scenario import load_task
+
+    s = load_task(task)
     area = build_drivable_area(s, settings)
     log, _ = ego_log(s)
     p = ego_params(DrivingConfig(), s.ego.mean_length_m(), s.ego.mean_width_m())
@@ -69,9 +65,14 @@ def probe(task: str, pics: Path | None, settings=None) -> dict:
                    edge_m=round(float(shapely.distance(edge_lines, shapely.Point(centre)).min()) if len(edge_lines)
                                 else np.inf, 2))
     if pics is not None:
-        path, _, track = task.rpartition("@") if "@" in task else (task, "", "")
-        _picture(pics / f"{Path(path).stem}{'@' + track if track else ''}.png", s, area, boxes, inside, k, edges)
+        _picture(pics / f"{task_name(task)}.png", s, area, boxes, inside, k, edges)
     return row
+
+
+def task_name(task: str) -> str:
+    """A file name for a task: the file's stem, with `@TRACK` when it names one."""
+    path, at, track = task.rpartition("@")
+    return f"{Path(path).stem}@{track}" if at and path else Path(task).stem
 
 
 def _picture(path: Path, s, area, boxes, inside, k: int, edges: np.ndarray) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ..utils.lazy import lazy_exports
 from .errors import ScenarioError
-from .io import find_scenario_files, iter_scenarios, load, load_all
+from .io import find_scenario_files, iter_scenarios, load, load_all, load_task
 from .model import Lane, LaneType, MapData, ObjectType, Polyline, Scenario, Track
 from .scenarionet import write_scenarionet, write_scenarionet_dataset
 from .tfrecord import write_tfrecord
@@ -18,7 +18,7 @@ lazy_exports(__name__, _LAZY)
 
 __all__ = [
     "Lane", "LaneType", "MapData", "ObjectType", "Polyline", "Scenario", "ScenarioError", "Track",
-    "find_scenario_files", "generate_set", "iter_scenarios", "load", "load_all", "render_scenario",
+    "find_scenario_files", "generate_set", "iter_scenarios", "load", "load_all", "load_task", "render_scenario",
     "scenario_stats", "stats_table", "validate_scenario", "write_scenarionet", "write_scenarionet_dataset",
     "write_tfrecord",
 ]

@@ -82,6 +82,15 @@ def load(path: str | os.PathLike, *, validate: bool = True) -> Scenario:
     return scenarios[0]
 
 
+def load_task(task: str) -> Scenario:
+    """A driving task named `FILE` (the file's own ego) or `FILE@TRACK` (another logged vehicle of it as the
+    ego, as `Scenario.with_ego` and the other-ego checks name them: scenario id `SCENE@TRACK`)."""
+    path, at, track = task.rpartition("@")
+    if not at or not path:
+        return load(task)
+    return load(path).with_ego(track)
+
+
 def _as_paths(paths) -> list[Path]:
     if isinstance(paths, (str, os.PathLike)):
         return [Path(paths)]
