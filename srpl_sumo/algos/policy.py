@@ -149,7 +149,10 @@ def _from_state(state: dict, path: Path, augmenter: Augmenter | None, device: st
     else:
         augmenter = _build_augmenter(state, obs_dim, cfg, augmenter, normalizer, device, extra_dim, path)
         env = cfg.get("env_kwargs") or {}
-        task, layout = env_layout(env) if _driving(cfg) else (None, None)
+        try:
+            task, layout = env_layout(env) if _driving(cfg) else (None, None)
+        except ImportError:  # a venv without libsumo (MetaDrive's): `Policy.act` still checks the input size
+            task, layout = env.get("task") or "paper", None
     return Policy(actor.to(device), normalizer, augmenter, np.asarray(state["act_low"]), np.asarray(state["act_high"]),
                   dict(cfg), device=device, seed=seed, task=task, observation_layout=layout, env=env)
 
