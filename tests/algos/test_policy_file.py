@@ -104,3 +104,27 @@ def test_evaluate_policy_file_needs_nothing_else(shared_scenarios, tmp_path):
     ablation = task_config("metadrive", observation="paper", action="paper", ego_model="bicycle")
     df = evaluate_policy(load_policy(path), scene, traffic="replay", config=ablation, episodes=1, progress=False)
     assert (df.task == "metadrive").all()
+
+
+def test_driving_checkpoint_loads_where_libsumo_is_absent(tmp_path):
+    """MetaDrive's venv has no libsumo: a driving run's checkpoint must still load there (its layout check is left
+    to the input-size check); with libsumo the layout is read from the task as before."""
+    import subprocess
+    import sys
+
+    from srpl_sumo.algos import TrainConfig, train
+    from srpl_sumo.algos.config import DRIVING_ENV_ID
+
+    run = train(TrainConfig(algo="ppo_lag", env_id="srpl_sumo/ToyHazard-v0", total_steps=200, steps_per_epoch=100,
+                            hidden_sizes=(16,), torch_threads=1), tmp_path / "run", progress=False)
+    ckpt = run / "checkpoints" / "last.pt"
+    state = torch.load(ckpt, weights_only=True)  # made to look like a metadrive-task driving run's checkpoint
+    state["config"] = {**state["config"], "env_id": DRIVING_ENV_ID, "env_kwargs": {"task": "metadrive"}}
+    torch.save(state, ckpt)
+    assert load_policy(ckpt).observation_layout == task_config("metadrive").observation_layout
+    code = ("import sys; sys.modules['libsumo'] = None\n"
+            "from srpl_sumo.algos.policy import load_policy\n"
+            f"p = load_policy({str(ckpt)!r}); print(p.task, p.observation_layout)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["metadrive", "None"]
