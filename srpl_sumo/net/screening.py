@@ -2,8 +2,8 @@
 
 A scenario is screened out when its ego is parked (logged path under `MIN_EGO_PATH_M`, see
 `scenario.validate.screen_reason`) or when the network stage cannot route the ego's logged path
-(no connected route through the converted network explains it; an off-map ego when the drive is also
-almost never on the drivable area). Each reason is one line,
+(no connected route through the converted network explains it; an off-map ego when the network stage found
+the drive mostly off the drivable area). Each reason is one line,
 `PATH: FIELD: reason`, like every other data error.
 """
 
@@ -13,34 +13,24 @@ import os
 from pathlib import Path
 from collections.abc import Sequence
 
-import numpy as np
-
 from ..scenario.errors import ScenarioError
 from ..scenario.model import Scenario
 from ..scenario.validate import screen_reason
 from .settings import NetSettings
 
 
-OFF_MAP_SHARE = 0.2
-"""An unroutable ego with less than this share of its logged positions on the drivable area drives off the
-mapped roads (a car park or driveway aisle that the map has no lane or area for)."""
-
-
 def unroutable_reason(scenario: Scenario, converted: object) -> str | None:
-    """One line when the converted scenario has no route for the ego, else None. An ego that is also
-    (almost) never on the drivable area is named an off-map ego: the map has no road for its drive."""
+    """One line when the converted scenario has no route for the ego, else None. An ego the network stage
+    classed off-map (`VehiclePlan.kind`: under `NetSettings.off_map_fraction` of its positions on the drivable
+    area, so never given a route) is named so: the map has no road for its drive."""
     if getattr(converted, "ego_route_id", None):
         return None
     where = scenario.source_path or scenario.scenario_id
-    drivable = getattr(converted, "drivable", None)
-    ego = scenario.ego
-    ok = ego.valid & np.isfinite(ego.x) & np.isfinite(ego.y)
-    if drivable is not None and ok.any():
-        share = float(drivable.contains(np.stack([ego.x[ok], ego.y[ok]], axis=1)).mean())
-        if share < OFF_MAP_SHARE:
-            return str(ScenarioError(where, f"tracks[{scenario.ego_id}]",
-                                     f"off-map ego: {share:.0%} of its logged positions on the mapped road, and "
-                                     "no route explains it (a car park or driveway with no lane; no driving task)"))
+    plan = getattr(converted, "ego_plan", None)
+    if plan is not None and plan.kind == "off_map":
+        return str(ScenarioError(where, f"tracks[{scenario.ego_id}]",
+                                 f"off-map ego: {plan.valid_fraction_on_road:.0%} of its logged positions on the mapped "
+                                 "road, and no route explains it (a car park or driveway with no lane; no driving task)"))
     return str(ScenarioError(where, f"tracks[{scenario.ego_id}]",
                              "ego path cannot be routed on the converted network (no driving task)"))
 
