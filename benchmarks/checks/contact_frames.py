@@ -33,8 +33,9 @@ def main() -> int:
     from offroad_probe import task_name
 
     from srpl_sumo.env import DrivingConfig, ScenarioDrivingEnv
+    from srpl_sumo.env.prepare import logged_footprints
     from srpl_sumo.scenario import ScenarioError, load_task
-    from srpl_sumo.utils.geometry import box_corners, boxes_overlap
+    from srpl_sumo.utils.geometry import boxes_overlap
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -51,13 +52,12 @@ def main() -> int:
         try:
             env.reset(seed=0)
             prep = env.prep
-            log, objects = prep.ego_log, prep.objects
-            p = prep.ego_params
+            footprints, objects = logged_footprints(prep.ego_log, prep.ego_params), prep.objects
             for t in range(1, 10_000):
                 _, _, term, trunc, info = env.step(np.zeros(2))
                 if info["crash"]:
                     crash_steps += 1
-                    logged_ego = box_corners(*log[min(t, len(log) - 1), :3], p.length_m, p.width_m)[0]
+                    logged_ego = footprints[min(t, len(footprints) - 1)]
                     frame = objects.frame(prep.first_step + t, objects.all_rows)
                     in_log = in_log and bool(boxes_overlap(logged_ego, frame.corners).any())
                     if first is None:

@@ -30,40 +30,36 @@ def probe(task: str, pics: Path | None, settings=None) -> dict:
     import shapely
 
     from srpl_sumo.env.config import DrivingConfig
-    from srpl_sumo.env.prepare import ego_log, ego_params
+    from srpl_sumo.env.prepare import ego_log, ego_params, logged_footprints
     from srpl_sumo.net.drivable import build_drivable_area
     from srpl_sumo.net.road_surface import edge_segments
-    from srpl_sumo.utils.geometry import box_corners
-
     from srpl_sumo.scenario import load_task
 
     s = load_task(task)
     area = build_drivable_area(s, settings)
     log, _ = ego_log(s)
-    p = ego_params(DrivingConfig(), s.ego.mean_length_m(), s.ego.mean_width_m())
-    boxes = box_corners(log[:, 0], log[:, 1], log[:, 2], np.full(len(log), p.length_m), np.full(len(log), p.width_m))
+    boxes = logged_footprints(log, ego_params(DrivingConfig(), s.ego.mean_length_m(), s.ego.mean_width_m()))
     inside = area.contains(boxes.reshape(-1, 2)).reshape(len(log), 4)
     out_steps = np.flatnonzero(~inside.all(axis=1))
     row = {"task": task, "steps": len(log), "steps_out": len(out_steps), "first_out": "", "corner_out_m": "",
            "centre_in": "", "crosses_edge": "", "lane_centre_m": "", "edge_m": ""}
     edges = edge_segments(s)
-    lanes = [shapely.LineString(ln.centerline[:, :2]) for ln in s.map.lanes
-             if ln.lane_type.carries_cars and len(ln.centerline) >= 2]
+    lanes = np.array([shapely.LineString(ln.centerline[:, :2]) for ln in s.map.lanes
+                      if ln.lane_type.carries_cars and len(ln.centerline) >= 2], dtype=object)
     edge_lines = shapely.linestrings(edges.reshape(-1, 2, 2)) if len(edges) else np.array([])
-    k = int(out_steps[0]) if len(out_steps) else int(np.argmin([area.polygon.boundary.distance(shapely.Point(b.mean(0)))
-                                                                  for b in boxes]))
     if len(out_steps):
+        k = int(out_steps[0])
         corners = boxes[k][~inside[k]]
-        dist = [area.polygon.distance(shapely.Point(c)) for c in corners]
-        worst = corners[int(np.argmax(dist))]
-        centre = log[k, :2]
-        seg = shapely.LineString([centre, worst])
-        row.update(first_out=k, corner_out_m=round(max(dist), 3),
-                   centre_in=bool(area.contains(centre[None])[0]),
+        dist = shapely.distance(area.polygon, shapely.points(corners))
+        centre = shapely.points(log[k, :2])
+        seg = shapely.linestrings([log[k, :2], corners[int(np.argmax(dist))]])  # centre to the worst corner
+        row.update(first_out=k, corner_out_m=round(float(dist.max()), 3),
+                   centre_in=bool(area.contains(log[k, None, :2])[0]),
                    crosses_edge=bool(len(edge_lines) and shapely.intersects(edge_lines, seg).any()),
-                   lane_centre_m=round(min((ln.distance(shapely.Point(centre)) for ln in lanes), default=np.inf), 2),
-                   edge_m=round(float(shapely.distance(edge_lines, shapely.Point(centre)).min()) if len(edge_lines)
-                                else np.inf, 2))
+                   lane_centre_m=round(float(shapely.distance(lanes, centre).min()) if len(lanes) else np.inf, 2),
+                   edge_m=round(float(shapely.distance(edge_lines, centre).min()) if len(edge_lines) else np.inf, 2))
+    else:  # no step out: draw the step whose box centre comes nearest the area's outline
+        k = int(np.argmin(shapely.distance(area.polygon.boundary, shapely.points(boxes.mean(axis=1)))))
     if pics is not None:
         _picture(pics / f"{task_name(task)}.png", s, area, boxes, inside, k, edges)
     return row

@@ -12,10 +12,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import shapely
 
 from ..scenario.model import Scenario
 from ..sim.ego import EgoParams
-from ..sim.geometry import wrap_angle
+from ..sim.geometry import box_corners, wrap_angle
 from ..sim.metadrive_ego import load_fit
 from ..sim.sensors import SideDetector
 from ..sim.traffic import LoggedObjects, ReactivePlan, reactive_plans
@@ -54,7 +55,7 @@ class PreparedScenario:
     metadrive_observation: MetaDriveObservation | None = None
     """MetaDrive's 161-value observation (route, checkpoints, line index), built when `config.observation ==
     "metadrive"`."""
-    logged_drive: object | None = None
+    logged_drive: shapely.Geometry | None = None
     """The ego's own logged footprints (a prepared shapely geometry, grown by `LOGGED_DRIVE_MARGIN_M`), road
     for the out-of-road test under `config.logged_drive_is_road`; None when off."""
 
@@ -62,8 +63,6 @@ class PreparedScenario:
         """Which of `corners` (N, 2) lie off road: outside the drivable area and outside the logged drive."""
         out = ~self.converted.drivable.contains(corners)
         if self.logged_drive is not None and out.any():
-            import shapely
-
             out[out] = ~shapely.contains_xy(self.logged_drive, corners[out, 0], corners[out, 1])
         return out
 
@@ -138,15 +137,16 @@ def prepare_scenario(scenario: Scenario, cache_root: Path, config: DrivingConfig
     )
 
 
-def logged_drive(log: np.ndarray, params: EgoParams):
-    """The union of the ego's footprints (the env's own size) at every logged pose, grown by
-    `LOGGED_DRIVE_MARGIN_M`, prepared for point tests: where this task's driver drove is road."""
-    import shapely
-
-    from ..utils.geometry import box_corners
-
+def logged_footprints(log: np.ndarray, params: EgoParams) -> np.ndarray:
+    """(T_e, 4, 2) corners of the ego's footprint (the env's own size) at every logged pose of `ego_log`."""
     n = len(log)
-    corners = box_corners(log[:, 0], log[:, 1], log[:, 2], np.full(n, params.length_m), np.full(n, params.width_m))
-    geom = shapely.union_all(shapely.polygons(corners)).buffer(LOGGED_DRIVE_MARGIN_M, quad_segs=2)
+    return box_corners(log[:, 0], log[:, 1], log[:, 2], np.full(n, params.length_m), np.full(n, params.width_m))
+
+
+def logged_drive(log: np.ndarray, params: EgoParams) -> shapely.Geometry:
+    """The union of the ego's logged footprints, grown by `LOGGED_DRIVE_MARGIN_M`, prepared for point tests:
+    where this task's driver drove is road."""
+    geom = shapely.union_all(shapely.polygons(logged_footprints(log, params))).buffer(LOGGED_DRIVE_MARGIN_M,
+                                                                                      quad_segs=2)
     shapely.prepare(geom)
     return geom
