@@ -28,20 +28,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from srpl_sumo.srpl import S2CConfig, SRPLAugmenter
 from srpl_sumo.utils.io import atomic_write_json
 from srpl_sumo.utils.provenance import versions
+from timing import median_per_call_s
 
 OBS_DIM = 156
 
 
 def _median_time_s(fn, calls: int, repeats: int) -> float:
-    for _ in range(max(2, calls // 10)):
-        fn()
-    blocks = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        blocks.append((time.perf_counter() - t) / calls)
-    return statistics.median(blocks)
+    return median_per_call_s(fn, calls, repeats, warmup=max(2, calls // 10))
 
 
 def _policy_net() -> nn.Module:

@@ -34,6 +34,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from timing import median_per_call_s
+
 OBS_DIM, ACT_DIM, HIDDEN, MINIBATCH = 156, 2, (512, 256, 128), 64
 
 
@@ -54,14 +56,7 @@ class FreeEnv(gym.Env):
 
 
 def _median_ms(fn, calls: int, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        times.append((time.perf_counter() - t0) / calls)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_per_call_s(fn, calls, repeats)
 
 
 def adam_step_ms(fused: bool, repeats: int) -> float:
