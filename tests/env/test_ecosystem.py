@@ -71,8 +71,7 @@ def test_sb3_monitor_keeps_the_summary(gpudrive, cache):
 def test_seed_selects_scenario_under_metadrive(gpudrive, cache):
     """MetaDrive's loop `for i in range(n): env.reset(seed=i)` drives scenario i under the metadrive profile."""
     assert task_config("metadrive").seed_selects_scenario and not task_config("paper").seed_selects_scenario
-    # observation="paper": the profile's own observation is another engineer's part; the seed rule is not
-    env = ScenarioDrivingEnv(gpudrive, config=task_config("metadrive", observation="paper"), cache_root=cache)
+    env = ScenarioDrivingEnv(gpudrive, config=task_config("metadrive"), cache_root=cache)
     n = env.num_scenarios
     seen = [env.reset(seed=i)[1]["scenario_index"] for i in range(4)]
     assert seen == [0, 1, 2, 3]
