@@ -145,8 +145,9 @@ def main() -> None:
         model = PPO("MlpPolicy", vec, seed=args.seed, device="cpu", verbose=0)
     t0 = time.perf_counter()
     remaining = max(0, args.steps - model.num_timesteps)
-    model.learn(remaining, callback=CostAndCheckpoint(args.out, args.checkpoint_every), reset_num_timesteps=False)
-    save(model, args.out)
+    if remaining:  # learn() resets the envs, which moves VecNormalize's statistics even with nothing to train
+        model.learn(remaining, callback=CostAndCheckpoint(args.out, args.checkpoint_every), reset_num_timesteps=False)
+        save(model, args.out)
     train_s = time.perf_counter() - t0
     vec.close()
     if args.eval_scenarios:
