@@ -23,7 +23,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -145,7 +144,7 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
     print(path)
 
 
-def _train_here(files: list[str], seed: int, args: argparse.Namespace, run: Path) -> float:
+def _train_here(files: list[str], seed: int, args: argparse.Namespace, run: Path) -> None:
     from srpl_sumo.algos import TrainConfig, train
     from srpl_sumo.algos.config import DRIVING_COST_LIMIT
 
@@ -153,9 +152,7 @@ def _train_here(files: list[str], seed: int, args: argparse.Namespace, run: Path
                                                   "cache_root": args.cache_root},
                       total_steps=args.steps, steps_per_epoch=args.steps_per_epoch, seed=seed, torch_threads=1,
                       cost_limit=DRIVING_COST_LIMIT, **({"hidden_sizes": tuple(args.hidden)} if args.hidden else {}))
-    t0 = time.perf_counter()
     train(cfg, run, progress=False)
-    return time.perf_counter() - t0
 
 
 def _horizon(written: list[dict], task: str) -> int:
@@ -173,18 +170,15 @@ def cmd_learning(args: argparse.Namespace, peer: Path) -> int:
     written = export_folder(args.scenarios, folder)
     files = [str(folder / w["file"]) for w in written]
     (out / "weights.json").write_text(json.dumps(metadrive_weights()))
-    wall = {}
     for seed in args.seeds:
-        wall[("here", seed)] = _train_here(files, seed, args, out / f"here_s{seed}")
-        t0 = time.perf_counter()
+        _train_here(files, seed, args, out / f"here_s{seed}")
         extra = ["--hidden", *map(str, args.hidden)] if args.hidden else []
         extra += ["--horizon", str(_horizon(written, args.task))]
         peer_run(peer, ["train", "--data", str(folder), "--algo", args.algo, "--steps", str(args.steps),
                         "--steps-per-epoch", str(args.steps_per_epoch), "--seed", str(seed), "--weights",
                         str(out / "weights.json"), "--out", str(out / f"metadrive_s{seed}"), *extra],
                  out / f"metadrive_s{seed}.log")
-        wall[("metadrive", seed)] = time.perf_counter() - t0
-    return summarise_learning(out, args.seeds, wall)
+    return summarise_learning(out, args.seeds)
 
 
 CURVES = (("charts/episode_return", "return"), ("charts/episode_route_completion", "route completion"),
@@ -198,7 +192,9 @@ def read_progress(run: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows]) for k in keys}
 
 
-def summarise_learning(out: Path, seeds: list[int], wall: dict) -> int:
+def summarise_learning(out: Path, seeds: list[int]) -> int:
+    """Curves overlaid in learning.png, final figures in learning.csv. Wall time is the trainer's own
+    `time/elapsed_s`, which adds up over resumed runs (a rerun that only resumes would time nothing)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -219,7 +215,7 @@ def summarise_learning(out: Path, seeds: list[int], wall: dict) -> int:
                 ax.plot(p["env_steps"], p[key], color=colour, alpha=0.8, label=f"{sim} seed {seed}")
                 ax.set_title(label)
                 ax.set_xlabel("env steps")
-            steps, wall_s = float(p["env_steps"][-1]), wall.get((sim, seed), float(p["time/elapsed_s"][-1]))
+            steps, wall_s = float(p["env_steps"][-1]), float(p["time/elapsed_s"][-1])
             final = {label: float(p[key][-1]) for key, label in CURVES}
             rows.append({"sim": sim, "seed": seed, "steps": steps, "wall_s": wall_s, "steps_per_s": steps / wall_s,
                          **final})

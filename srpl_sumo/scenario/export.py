@@ -63,6 +63,37 @@ def trim_to_ego_start(scenario: Scenario) -> tuple[Scenario, int]:
     return dataclasses.replace(scenario, tracks=tracks, traffic_lights=lights, metadata=metadata), first
 
 
+def fill_ego_gaps(scenario: Scenario) -> Scenario:
+    """The scene with the ego's masked samples after its first logged step filled: interpolated between logged
+    steps, the last logged pose held after the log ends; `valid` is unchanged. MetaDrive builds the ego's
+    route from every position of its track and cuts it at the first jump of over 100 m, so a masked zero
+    inside the log (or any masked sample near the map's origin) cut the route to a stub: on
+    tfrecord-00098-of-01000_122 a 2 m route and a route completion of 16. This project's own route
+    (`env.prepare.ego_log`) interpolates the same gaps, so both simulators now follow one route."""
+    ego = scenario.ego
+    steps = np.arange(ego.num_steps)
+    logged = np.flatnonzero(ego.valid)
+    if len(logged) == 0 or len(logged) == ego.num_steps - int(logged[0]):
+        return scenario
+    masked = (steps > logged[0]) & ~ego.valid  # the logged samples stay bit for bit
+
+    def filled(a: np.ndarray, unwrap: bool = False) -> np.ndarray:
+        known = np.unwrap(a[logged]) if unwrap else a[logged]
+        out = a.copy()
+        fill = np.interp(steps[masked], logged, known)  # np.interp holds the end value past the last step
+        out[masked] = (fill + np.pi) % (2 * np.pi) - np.pi if unwrap else fill
+        return out
+
+    moving = {k: filled(getattr(ego, k)) for k in ("x", "y", "length", "width")}
+    moving["heading"] = filled(ego.heading, unwrap=True)
+    for k in ("vx", "vy"):  # zero speed once the log has ended: the held pose is standing still
+        v = filled(getattr(ego, k))
+        v[masked & (steps > logged[-1])] = 0.0
+        moving[k] = v
+    tracks = tuple(dataclasses.replace(t, **moving) if t.id == ego.id else t for t in scenario.tracks)
+    return dataclasses.replace(scenario, tracks=tracks)
+
+
 def _unique_name(scenario: Scenario, taken: set[str]) -> str:
     name = scenarionet_file_name(scenario)
     if name not in taken:
@@ -95,7 +126,8 @@ def metadrive_kinds(scenario: Scenario) -> Scenario:
 def export_scenarios(items: Iterable[tuple[Path | str, Scenario | ScenarioError]], directory: str | os.PathLike,
                      *, on_refusal=None, on_written=None) -> ExportReport:
     """Write each `(source, Scenario)` of `items` into `directory` as a MetaDrive-loadable ScenarioNet dataset;
-    `(source, ScenarioError)` items and scenes MetaDrive cannot drive become refusal lines. A scene whose ego enters late starts at its first step."""
+    `(source, ScenarioError)` items and scenes MetaDrive cannot drive become refusal lines. A scene whose ego enters late starts at its first step; the ego's masked samples are filled
+    (`fill_ego_gaps`)."""
     from ..utils.io import atomic_write_bytes, atomic_write_json
 
     directory = Path(directory)
@@ -114,6 +146,7 @@ def export_scenarios(items: Iterable[tuple[Path | str, Scenario | ScenarioError]
                 on_refusal(line)
             continue
         s, first_step = trim_to_ego_start(metadrive_kinds(s))
+        s = fill_ego_gaps(s)
         name = _unique_name(s, set(summary))
         raw = scenario_to_dict(s)
         atomic_write_bytes(directory / name, pickle.dumps(raw, protocol=4))

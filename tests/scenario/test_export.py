@@ -59,6 +59,29 @@ def test_late_ego_starts_the_exported_scene(shared_scenarios):
     assert all(len(light["states"]) == cut.num_steps for light in cut.traffic_lights)
 
 
+def test_a_masked_step_inside_the_ego_log_no_longer_cuts_metadrives_route(shared_scenarios, tmp_path):
+    """MetaDrive's ego route is every position of the ego's track up to the first jump over 100 m
+    (parse_full_trajectory); a masked zero inside the log cut it to a stub. The export fills the masked samples,
+    so that route is the logged path this project follows, and the logged samples and `valid` stay as they were."""
+    from srpl_sumo.env.prepare import ego_log, reference_path
+
+    s, _ = trim_to_ego_start(load(shared_scenarios / "womd_gpudrive" / LATE_EGO))
+    ego = s.ego
+    logged = np.flatnonzero(ego.valid)
+    assert (~ego.valid[logged[0]:logged[-1] + 1]).any()  # the scene has a gap inside its log
+    export_scenarios(iter_scenarios([shared_scenarios / "womd_gpudrive" / LATE_EGO]), tmp_path)
+    summary = restricted_load(tmp_path / "dataset_summary.pkl")
+    name = next(iter(summary))
+    track = restricted_load(tmp_path / name)["tracks"][summary[name]["sdc_id"]]["state"]
+    np.testing.assert_array_equal(track["valid"], ego.valid)
+    np.testing.assert_array_equal(track["position"][logged, 0], ego.x[logged])
+    xy = track["position"][:, :2]
+    jumps = np.hypot(*np.diff(xy, axis=0).T)
+    cut = int(np.flatnonzero(jumps > 100)[0]) + 1 if (jumps > 100).any() else len(xy)
+    route_m = float(jumps[:cut - 1].sum())
+    assert route_m == pytest.approx(reference_path(ego_log(s)[0]).length_m, rel=1e-3, abs=0.5)
+
+
 def test_cli_refuses_bad_files_in_one_line_and_goes_on(shared_scenarios, tmp_path, capsys):
     bad = tmp_path / "in" / "broken.json"
     bad.parent.mkdir()
