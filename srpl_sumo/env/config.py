@@ -83,6 +83,12 @@ class DrivingConfig:
     spawn_filter: bool = False
     """MetaDrive's spawn rule: a logged object is not put in the scene while it would sit within 8 m ahead or behind
     and 2 m beside the ego, retried every step."""
+    vehicle_contact: bool = False
+    """MetaDrive's contact between the ego and a vehicle: a vehicle box overlapping the ego's pushes the ego out
+    along the shallowest axis and gives it the vehicle's speed along that axis when faster (Bullet's contact with a
+    replayed vehicle, which the log moves whatever the ego does: a stopped ego is shoved along by the car behind,
+    one driving into a parked car is stopped). Off (`paper`): boxes pass through each other; the crash is counted
+    either way. Only a policy-driven `metadrive` ego has a body to push."""
     seed_selects_scenario: bool = False
     """`reset(seed=i)` drives scenario `i % num_scenarios` (MetaDrive ScenarioEnv's habit: there the seed is the
     scenario index), then sampling goes on from there; `options={"scenario_index": i}` still wins. Off
@@ -118,7 +124,7 @@ class DrivingConfig:
 TASK_DEFAULTS: dict[str, dict] = {
     "paper": {},
     "metadrive": {"rules": "metadrive", "observation": "metadrive", "action": "metadrive", "ego_model": "metadrive",
-                  "spawn_filter": True, "seed_selects_scenario": True},
+                  "spawn_filter": True, "vehicle_contact": True, "seed_selects_scenario": True},
 }
 """What each task profile sets; anything else keeps `DrivingConfig`'s default."""
 TASK_TRAFFIC = {"paper": "reactive", "metadrive": "replay"}

@@ -17,7 +17,7 @@ from ..net.screening import unroutable_reason
 from ..scenario.model import Scenario
 from ..scenario.validate import screen_reason
 from ..sim.ego import BicycleModel, EgoState
-from ..sim.geometry import box_circles, boxes_overlap
+from ..sim.geometry import box_circles, boxes_overlap, push_out
 from ..sim.metadrive_ego import MetaDriveEgo, load_fit
 from ..sim.sensors import Lidar
 from ..sim.session import SimulationError, SumoSession, TraCIException
@@ -271,6 +271,8 @@ class ScenarioDrivingEnv(gym.Env):
         frame, sim_error = self._advance_traffic()
         t1 = time.perf_counter()
         events = self._events(state, frame, sim_error)
+        if events.crash and self._contact:
+            state = self._resolve_contact(state, frame, events.hit)
         outcome = self.rules.judge(events, self.ep, self.prep)
         obs = self._observe(frame, state, events.heading_error_rad, events.circles)
         t2 = time.perf_counter()
@@ -323,6 +325,27 @@ class ScenarioDrivingEnv(gym.Env):
             sim_error = str(e) if isinstance(e, SimulationError) else str(SimulationError(
                 prep.scenario.scenario_id, "traffic", e))
             return prep.objects.frame(log_step, prep.objects.all_rows), sim_error
+
+    @property
+    def _contact(self) -> bool:
+        return self.config.vehicle_contact and self.config.ego_control == "policy" and isinstance(self.ego, MetaDriveEgo)
+
+    def _resolve_contact(self, state: EgoState, frame: ObjectFrame, hit: np.ndarray) -> EgoState:
+        """`vehicle_contact`: the vehicles the ego overlaps push it out (the crash is already counted, on the
+        pose of contact); the next step's progress includes the push, as MetaDrive's does."""
+        touching = hit & (frame.kind == KIND_VEHICLE)
+        if not touching.any():
+            return state
+        p = self.prep.ego_params
+        ego_box = _ego_box(state.x, state.y, state.heading, p.length_m, p.width_m)
+        boxes = frame.corners[touching]
+        normals, depths = push_out(ego_box, boxes)
+        forward = 0.5 * (boxes[:, 0] + boxes[:, 3] - boxes[:, 1] - boxes[:, 2])  # rear-to-front of each box
+        forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
+        velocity = forward * frame.speed_mps[touching][:, None]
+        for n, d, v in zip(normals, depths, velocity):
+            state = self.ego.push(float(n[0] * d), float(n[1] * d), (float(n[0]), float(n[1])), float(v @ n))
+        return state
 
     def _events(self, state: EgoState, frame: ObjectFrame, sim_error: str | None) -> StepEvents:
         """Project the new pose on the reference, test it against objects and the drivable area."""

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..utils.geometry import box_corners, boxes_overlap, wrap_angle
 
-__all__ = ["box_circles", "box_corners", "box_edges", "boxes_overlap", "ray_distances", "wrap_angle"]
+__all__ = ["box_circles", "box_corners", "box_edges", "boxes_overlap", "push_out", "ray_distances", "wrap_angle"]
 
 
 def box_circles(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -20,6 +20,28 @@ def box_circles(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     centres = 0.5 * (corners[:, 0] + corners[:, 2])
     d = corners[:, 0] - centres
     return centres, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
+def push_out(box: np.ndarray, others: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For a box (4, 2) overlapping boxes (N, 4, 2): the unit normals (N, 2) pointing from each other box to `box`
+    along the axis of least overlap (separating axes: the 4 edge normals), and that overlap (N,) in metres, the
+    distance `box` moves to come free of each."""
+    others = np.asarray(others, dtype=np.float64).reshape(-1, 4, 2)
+    n = len(others)
+    box_edges_ = np.stack([box[1] - box[0], box[2] - box[1]])  # (2, 2)
+    other_edges = np.stack([others[:, 1] - others[:, 0], others[:, 2] - others[:, 1]], axis=1)  # (N, 2, 2)
+    edges = np.concatenate([np.broadcast_to(box_edges_, (n, 2, 2)), other_edges], axis=1)  # (N, 4, 2)
+    axes = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    a = np.einsum("ck,nak->nac", box, axes)  # (N, 4 axes, 4 corners)
+    b = np.einsum("nck,nak->nac", others, axes)
+    overlap = np.minimum(a.max(-1), b.max(-1)) - np.maximum(a.min(-1), b.min(-1))  # (N, 4)
+    best = np.argmin(overlap, axis=1)
+    rows = np.arange(n)
+    normal = axes[rows, best]
+    toward = box.mean(axis=0) - others.mean(axis=1)
+    normal *= np.where(np.einsum("nk,nk->n", normal, toward) < 0.0, -1.0, 1.0)[:, None]
+    return normal, np.maximum(overlap[rows, best], 0.0)
 
 
 def box_edges(corners: np.ndarray) -> np.ndarray:

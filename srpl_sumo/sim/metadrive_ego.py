@@ -253,6 +253,17 @@ class MetaDriveEgo:
         u, w, r = (u + du) * damp, (w + dw) * damp, r + dr
         self.vx, self.vy, self.yaw_rate = c * u - sn * w, sn * u + c * w, r
 
+    def push(self, dx: float, dy: float, normal: tuple[float, float], normal_speed_mps: float) -> EgoState:
+        """A contact with a body the log moves: the ego is moved by (dx, dy) and its velocity along `normal`
+        raised to `normal_speed_mps` where it is slower (an inelastic contact with an unmovable body)."""
+        nx, ny = normal
+        gap = normal_speed_mps - (self.vx * nx + self.vy * ny)
+        if gap > 0.0:
+            self.vx, self.vy = self.vx + gap * nx, self.vy + gap * ny
+        s = self.state
+        self.state = EgoState(s.x + dx, s.y + dy, s.heading, math.hypot(self.vx, self.vy), s.steer_rad)
+        return self.state
+
     def set_pose(self, x: float, y: float, heading: float, speed_mps: float, steer_rad: float | None = None) -> EgoState:
         """Put the ego at a given pose, moving along its heading (log replay); steering kept unless given."""
         old = getattr(self, "state", None)
