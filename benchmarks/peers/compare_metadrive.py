@@ -16,6 +16,7 @@ dataset summary beside them; ../shared stays untouched).
     python benchmarks/peers/compare_metadrive.py replay --out DIR     # export every scene, MetaDrive replays each (md_replay_all.py)
     python benchmarks/peers/compare_metadrive.py transfer --policy FILE --scenarios DIR   # a policy in both simulators
     python benchmarks/peers/compare_metadrive.py learning --scenarios DIR --seeds 0 1     # one learner in both (md_transfer.py)
+    python benchmarks/peers/compare_metadrive.py contact --policy FILE --scenarios F...  # step traces, vehicle_contact on/off
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ SHARED = ROOT.parent / "shared"
 MKSUMMARY = SHARED / "tools" / "metadrive_peer" / "mksummary.py"
 THROTTLE, DRIFT_STEER = 0.3, 0.05
 SUBCOMMANDS = {"observation": ("md_observation", False), "response": ("metadrive_response", False),
-               "replay": ("md_replay_all", False), "transfer": ("md_transfer", True), "learning": ("md_transfer", True)}
+               "replay": ("md_replay_all", False), "transfer": ("md_transfer", True), "learning": ("md_transfer", True),
+               "contact": ("md_contact_trace", False)}
 """`compare_metadrive.py NAME ...` runs the check in benchmarks/MODULE.py: its `main(argv)`, argv with NAME when the
 module has several subcommands."""
 # MetaDrive's action is [steering, throttle]; this env's is [acceleration, steering]
