@@ -236,7 +236,7 @@ def main(argv: list[str]) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name in ("transfer", "learning"):
         p = sub.add_parser(name)
-        p.add_argument("--scenarios", nargs="+", required=True)
+        p.add_argument("--scenarios", nargs="+", required=name == "transfer")
         p.add_argument("--metadrive-python", default=None)
         p.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
         p.add_argument("--out", default=None, help="results folder (default: a new temporary folder)")
@@ -250,7 +250,16 @@ def main(argv: list[str]) -> int:
     lr.add_argument("--steps", type=int, default=3000)
     lr.add_argument("--steps-per-epoch", type=int, default=1000)
     lr.add_argument("--hidden", type=int, nargs="+", default=None)
+    lr.add_argument("--plot-only", action="store_true",
+                    help="only overlay the runs already in --out (here_sS, metadrive_sS for each seed), e.g. seeds "
+                         "trained by separate processes into their own folders and linked into one")
     args = ap.parse_args(argv)
+    if args.cmd == "learning" and args.plot_only:
+        if not args.out:
+            ap.error("--plot-only needs --out")
+        return summarise_learning(Path(args.out), args.seeds)
+    if args.cmd == "learning" and not args.scenarios:
+        ap.error("learning: --scenarios is required (unless --plot-only)")
     sys.path.insert(0, str(ROOT))
     from srpl_sumo.utils.peers import peer_python
 
