@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[2]
 MAX_STEPS = 400
 
 
-def trace_here(policy_path: str, scene: Path, contact: bool, cache_root: str) -> list[dict]:
+def trace_here(policy_path: str, scene: Path, contact: bool, cache_root: str) -> tuple[list[dict], int]:
+    """The episode's rows and its step budget here (the horizon MetaDrive's episode gets)."""
     from srpl_sumo.algos.policy import load_policy
     from srpl_sumo.env import ScenarioDrivingEnv
     from srpl_sumo.env.config import task_config
@@ -33,6 +34,7 @@ def trace_here(policy_path: str, scene: Path, contact: bool, cache_root: str) ->
     env = ScenarioDrivingEnv(scenarios=[str(scene)], traffic="replay", cache_root=cache_root,
                              config=task_config("metadrive", vehicle_contact=contact))
     obs, _ = env.reset(seed=0, options={"scenario_index": 0})
+    horizon = env.prep.horizon_steps
     rows = []
     for t in range(MAX_STEPS):
         obs, _, term, trunc, info = env.step(policy.act(obs))
@@ -41,7 +43,7 @@ def trace_here(policy_path: str, scene: Path, contact: bool, cache_root: str) ->
         if term or trunc:
             break
     env.close()
-    return rows
+    return rows, horizon
 
 
 def trace_metadrive(policy_path: str, folder: str, name: str, weights: str, horizon: int) -> list[dict]:
@@ -132,9 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     for w in written:
         scene = folder / w["file"]
         for contact in (True, False):
-            here = trace_here(args.policy, scene, contact, args.cache_root)
+            here, horizon = trace_here(args.policy, scene, contact, args.cache_root)
             rows += [{"scene": w["file"], "sim": f"here, {'contact' if contact else 'no contact'}", **r} for r in here]
-        horizon = len(here) if here[-1]["step"] < MAX_STEPS - 1 else MAX_STEPS
         proc = subprocess.run([str(peer), __file__, "--side", "metadrive", "--policy", args.policy, "--scenarios",
                                str(folder), "--name", w["file"], "--horizon", str(horizon), "--out", str(out)],
                               capture_output=True, text=True, env=env, check=False)

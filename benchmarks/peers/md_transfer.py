@@ -192,6 +192,17 @@ def read_progress(run: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows]) for k in keys}
 
 
+LAST_EPOCHS = 5
+
+
+def read_worker_cpu_s(run: Path) -> float:
+    """The env workers' CPU seconds over the run (timing.csv), nan where the run has no timing file."""
+    if not (run / "timing.csv").is_file():
+        return float("nan")
+    with open(run / "timing.csv", newline="") as f:
+        return float(sum(float(r.get("time/worker_cpu_s") or 0.0) for r in csv.DictReader(f)))
+
+
 def summarise_learning(out: Path, seeds: list[int]) -> int:
     """Curves overlaid in learning.png, final figures in learning.csv. Wall time is the trainer's own
     `time/elapsed_s`, which adds up over resumed runs (a rerun that only resumes would time nothing)."""
@@ -217,10 +228,18 @@ def summarise_learning(out: Path, seeds: list[int]) -> int:
                 ax.set_xlabel("env steps")
             steps, wall_s = float(p["env_steps"][-1]), float(p["time/elapsed_s"][-1])
             final = {label: float(p[key][-1]) for key, label in CURVES}
+            # one epoch's figures are noisy: the mean of the last LAST_EPOCHS epochs and of the whole run beside them
+            last = {f"{label}, last {LAST_EPOCHS}": float(np.nanmean(p[key][-LAST_EPOCHS:])) for key, label in CURVES}
+            whole = {f"{label}, whole run": float(np.nanmean(p[key])) for key, label in CURVES}
+            worker_cpu_s = read_worker_cpu_s(run)
             rows.append({"sim": sim, "seed": seed, "steps": steps, "wall_s": wall_s, "steps_per_s": steps / wall_s,
-                         **final})
+                         "env_cpu_ms_per_step": 1e3 * worker_cpu_s / steps, **final, **last, **whole})
             print(f"{sim:<10} {seed:>4} {steps:7.0f} {wall_s:8.1f} {steps / wall_s:8.1f} {final['return']:8.2f} "
-                  f"{final['route completion']:8.3f} {final['success rate']:8.2f} {final['cost per episode']:10.2f}")
+                  f"{final['route completion']:8.3f} {final['success rate']:8.2f} {final['cost per episode']:10.2f}"
+                  f"   last {LAST_EPOCHS}: R {last[f'return, last {LAST_EPOCHS}']:.2f} RC "
+                  f"{last[f'route completion, last {LAST_EPOCHS}']:.3f}; whole run: R "
+                  f"{whole['return, whole run']:.2f} cost {whole['cost per episode, whole run']:.2f}; env CPU "
+                  f"{1e3 * worker_cpu_s / steps:.2f} ms/step")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "learning.png", dpi=120)
