@@ -67,9 +67,9 @@ def fill_ego_gaps(scenario: Scenario) -> Scenario:
     """The scene with the ego's masked samples after its first logged step filled: interpolated between logged
     steps, the last logged pose held after the log ends; `valid` is unchanged. MetaDrive builds the ego's
     route from every position of its track and cuts it at the first jump of over 100 m, so a masked zero
-    inside the log (or any masked sample near the map's origin) cut the route to a stub: on
-    tfrecord-00098-of-01000_122 a 2 m route and a route completion of 16. This project's own route
-    (`env.prepare.ego_log`) interpolates the same gaps, so both simulators now follow one route."""
+    inside the log (or any masked sample near the map's origin) cut the route short (docs/export_transfer.md).
+    This project's own route (`env.prepare.ego_log`) interpolates the same gaps, so both simulators follow one
+    route."""
     ego = scenario.ego
     steps = np.arange(ego.num_steps)
     logged = np.flatnonzero(ego.valid)

@@ -1,6 +1,6 @@
 """MetaDrive's contact between the ego and a vehicle (`DrivingConfig.vehicle_contact`, on under task="metadrive"):
 a replayed car that drives into a stopped ego shoves it along; a car the ego drives into stops it. Measured in
-MetaDrive 0.4.3 (docs/export_transfer.md): a braking ego rear-ended by a logged car is pushed to the car's speed."""
+MetaDrive 0.4.3 (docs/metadrive_ego.md): a braking ego rear-ended by a logged car is pushed to the car's speed."""
 
 from __future__ import annotations
 
