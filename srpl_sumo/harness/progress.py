@@ -3,7 +3,7 @@
 The bar advances in estimated seconds of work (the plan's cost model, with the saved calibration when
 there is one, else default proportions: only the proportions between cells matter, the rate is what this
 run measures), so the ETA covers the evaluation still to come and not only the cells finished; a running training cell counts the epochs its
-progress.csv already holds.
+progress.csv holds (those it held when the cell started count as earlier work, outside the rate).
 """
 
 from __future__ import annotations
@@ -72,7 +72,13 @@ class MatrixProgress:
         self.refresh(force=True)
 
     def start(self, cell_id: str) -> None:
+        """A resumed training cell's earlier epochs count as done before this run, not as this run's work:
+        they join the bar's `initial`, which tqdm leaves out of the rate, so a resumed matrix's ETA is true."""
         self.running.add(cell_id)
+        if self.cells[cell_id].kind == "train":
+            total = max(1, self.work[cell_id][0])
+            earlier = min(training_steps_done(self.run_dir, cell_id), total)
+            self.bar.initial = getattr(self.bar, "initial", self.bar.n) + round(self.seconds[cell_id] * earlier / total)
 
     def finish(self, cell_id: str, ok: bool) -> None:
         self.running.discard(cell_id)

@@ -95,6 +95,24 @@ def test_progress_counts_steps_of_running_training_and_finished_evaluations(tmp_
     bar.close()
 
 
+def test_a_resumed_training_cell_does_not_count_its_earlier_epochs_as_this_runs_rate(tmp_path):
+    spec = PRESETS["smoke"]
+    from srpl_sumo.harness import matrix_cells
+
+    cells = matrix_cells(spec)
+    train = next(c for c in cells if c.kind == "train")
+    csv = tmp_path / "cells" / train.cell_id / "run" / "progress.csv"
+    atomic_write_text(csv, "epoch,env_steps,x\n1,300,0.5\n")  # written by the run that stopped
+    bar = MatrixProgress(spec, cells, set(), tmp_path, enabled=True)  # a live bar: tqdm keeps its counts
+    bar.start(train.cell_id)
+    bar.refresh(force=True)
+    assert bar.bar.n == bar.bar.initial > 0  # nothing done by this run yet: no rate, no ETA from resumed work
+    atomic_write_text(csv, "epoch,env_steps,x\n1,300,0.5\n2,600,0.5\n")  # this run's first epoch
+    bar.refresh(force=True)
+    assert bar.bar.n > bar.bar.initial and "env steps 600/" in bar.bar.postfix
+    bar.close()
+
+
 def test_expected_update_passes_follow_the_measured_runs():
     from srpl_sumo.algos.config import CPOConfig, P3OConfig, PPOLagConfig
     from srpl_sumo.harness.plan import expected_update_passes
