@@ -17,6 +17,7 @@ dataset summary beside them; ../shared stays untouched).
     python benchmarks/peers/compare_metadrive.py transfer --policy FILE --scenarios DIR   # a policy in both simulators
     python benchmarks/peers/compare_metadrive.py learning --scenarios DIR --seeds 0 1     # one learner in both (md_transfer.py)
     python benchmarks/peers/compare_metadrive.py contact --policy FILE --scenarios F...  # step traces, vehicle_contact on/off
+    python benchmarks/peers/compare_metadrive.py obs-trace --policy FILE --scenarios F...  # where a policy's runs part
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ MKSUMMARY = SHARED / "tools" / "metadrive_peer" / "mksummary.py"
 THROTTLE, DRIFT_STEER = 0.3, 0.05
 SUBCOMMANDS = {"observation": ("md_observation", False), "response": ("metadrive_response", False),
                "replay": ("md_replay_all", False), "transfer": ("md_transfer", True), "learning": ("md_transfer", True),
-               "contact": ("md_contact_trace", False)}
+               "contact": ("md_contact_trace", False), "obs-trace": ("md_obs_trace", False)}
 """`compare_metadrive.py NAME ...` runs the check in benchmarks/MODULE.py: its `main(argv)`, argv with NAME when the
 module has several subcommands."""
 # MetaDrive's action is [steering, throttle]; this env's is [acceleration, steering]

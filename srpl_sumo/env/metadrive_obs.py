@@ -9,7 +9,7 @@ MetaDrive's encodings are kept where they change values: both slots of a navigat
 forward projection (`TrajectoryNavigation.update_localization` assigns one value to a two-slot slice),
 the yaw rate is unsigned, the steering entry divides the normalised steering by 60, the route is cut as
 `parse_full_trajectory` cuts it, and the lidar meets the bodies MetaDrive spawns: traffic vehicles at the
-size of their class (by logged length at spawn), pedestrians as 0.35 m cylinders, cyclists as 1.75 x 0.4 m
+size of their class (by logged length at spawn), pedestrians as 0.35 m cylinders, cyclists as 0.4 x 1.75 m
 boxes (the frame's `rows` say which track each box is).
 """
 
@@ -26,6 +26,7 @@ import shapely
 from ..scenario.model import ObjectType, Track
 from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
 from ..sim.traffic import KIND_VEHICLE
+from .lines import LineBodyDetector
 
 OBS_DIM = 161
 SIDE = slice(0, 12)
@@ -50,13 +51,18 @@ vehicles take their class's size."""
 PEDESTRIAN_RADIUS_M = 0.35
 """`Pedestrian.RADIUS`: a replayed pedestrian is a 0.35 m cylinder whatever its logged box
 (`component/traffic_participants/pedestrian.py`)."""
-CYCLIST_SIZE_M = (1.75, 0.4)
-"""`Cyclist.DEFAULT_LENGTH`, `DEFAULT_WIDTH`: a replayed cyclist's box whatever its logged size."""
+CYCLIST_SIZE_M = (0.4, 1.75)
+"""A replayed cyclist's box whatever its logged size: (along its heading, across). MetaDrive's `Cyclist` body is
+`BulletBoxShape((DEFAULT_WIDTH / 2, DEFAULT_LENGTH / 2, ...))`, 0.4 m on the local x axis and 1.75 m on y, but
+unlike `BaseVehicle.set_heading_theta` (which turns by -90 degrees so that local y points ahead) a traffic
+participant's heading turns local x ahead: the 1.75 m side lies across the cyclist's heading (measured with
+`benchmarks/peers/md_obs_trace.py`: the beams then agree to 0.01 m)."""
 
 
-SIMPLIFY_M = 0.05
-"""Line chains are simplified to within this before the side detector casts against them (a 0.001 change of an
-entry at most; WOMD lines come sampled every ~0.5 m, and the ray cost grows with the segment count)."""
+SIMPLIFY_M = 0.005
+"""Line chains are simplified to within this before the side detector casts against them (MetaDrive's pieces are
+2 m chords: this joins the collinear ones; the ray cost grows with the segment count). Well under the 0.0375 m
+half width of the line bodies, which grazing rays see."""
 
 
 def simplify_segments(segments: np.ndarray, tolerance_m: float = SIMPLIFY_M) -> np.ndarray:
@@ -257,7 +263,7 @@ class MetaDriveObservation:
         self._checkpoints_padded = np.vstack([self.checkpoints, np.repeat(self.checkpoints[-1:], NUM_WAY_POINT, 0)])
         self.max_lateral_dist_m = float(max_lateral_dist_m)
         self.lidar = Lidar(lidar or RangeSensorConfig(120, 50.0))
-        self.side = SideDetector(simplify_segments(line_segments), side_detector or RangeSensorConfig(12, 50.0))
+        self.side = LineBodyDetector(simplify_segments(line_segments), side_detector or RangeSensorConfig(12, 50.0))
         self.metadrive_vehicle_sizes = metadrive_vehicle_sizes
         self._empty_lidar = np.ones(self.lidar.config.num_beams)
         self._lidar_range_m = self.lidar.config.range_m
@@ -304,7 +310,7 @@ class MetaDriveObservation:
     def _lidar(self, x: float, y: float, heading: float, corners: np.ndarray, kind: np.ndarray,
                rows: np.ndarray | None) -> np.ndarray:
         """Lidar distances / range against the bodies MetaDrive gives the objects: vehicles at their class's size,
-        cyclists 1.75 x 0.4 m boxes, pedestrians 0.35 m circles, the rest as logged.
+        cyclists 0.4 x 1.75 m boxes (`CYCLIST_SIZE_M`), pedestrians 0.35 m circles, the rest as logged.
         Without `rows` (or tracks) only vehicles, by the frame's kind and each box's length."""
         c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
         if len(c) == 0:

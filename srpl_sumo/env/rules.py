@@ -23,6 +23,7 @@ import numpy as np
 
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
 from ..utils.geometry import wrap_scalar as _wrap
+from .lines import grown_box
 from .episode import EpisodeState, StepEvents, StepOutcome
 from .reward import MetaDriveWeights, reward_terms, step_cost  # noqa: F401  (MetaDriveWeights re-exported)
 
@@ -99,7 +100,7 @@ class MetaDriveRules:
         line (`on_yellow/white_continuous_line`)."""
         long_m, lat_m, ep.ref_heading_at_long = prep.reference.local_coordinates(x, y, s_prev_m)
         progress, ep.long_m = long_m - ep.long_m, long_m
-        return progress, lat_m, prep.continuous_lines.touched_by(ego_box)
+        return progress, lat_m, prep.continuous_lines.touched_by(grown_box(ego_box))  # the lines have a width
 
     def route_completion(self, prep: PreparedScenario, ep: EpisodeState) -> float:
         """Current longitudinal / route length, neither monotone nor clipped (MetaDrive's `route_completion`)."""

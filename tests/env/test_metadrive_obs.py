@@ -11,6 +11,7 @@ from sim.helpers import LANE0_Y, LANE1_Y, road_scenario, track
 
 from srpl_sumo.env import ScenarioDrivingEnv
 from srpl_sumo.env.config import task_config
+from srpl_sumo.env.lines import LINE_HALF_WIDTH_M, continuous_line_segments
 from srpl_sumo.env.metadrive_obs import LIDAR, MetaDriveObservation, MetaDriveRoute, metadrive_trajectory
 from srpl_sumo.scenario.model import MapData, ObjectType, Polyline
 from srpl_sumo.sim.geometry import box_corners
@@ -30,19 +31,48 @@ def _line(y: float) -> np.ndarray:
 
 
 def test_side_detector_reads_solid_lines_from_the_left_counter_clockwise():
-    # a solid line 3 m to the left, a road edge 2 m to the right: ray 0 points left, ray 6 right, ray 3 behind
+    # a solid line 3 m to the left, a road edge 2 m to the right: ray 0 points left, ray 6 right, ray 3 behind;
+    # each line is a body 0.075 m wide, so a ray meets its near side
+    w = LINE_HALF_WIDTH_M
     o = _observe(MetaDriveObservation(STRAIGHT, np.vstack([_line(3.0), _line(-2.0)])))
-    assert o[0] == pytest.approx(3.0 / 50, abs=1e-6)
-    assert o[6] == pytest.approx(2.0 / 50, abs=1e-6)
+    assert o[0] == pytest.approx((3.0 - w) / 50, abs=1e-6)
+    assert o[6] == pytest.approx((2.0 - w) / 50, abs=1e-6)
     assert o[3] == pytest.approx(1.0) and o[9] == pytest.approx(1.0)  # along the lines: nothing hit
-    assert o[1] == pytest.approx(3.0 / math.cos(math.radians(30)) / 50, abs=1e-6)  # 120 deg: 30 deg behind left
+    assert o[1] == pytest.approx((3.0 - w) / math.cos(math.radians(30)) / 50, abs=1e-6)  # 120 deg: 30 deg behind left
+
+
+def test_side_detector_misses_a_line_body_it_starts_in_or_next_to():
+    # Bullet's ray test: no hit on a box the ray starts inside or within 0.01 m of; a ray further out meets it
+    line = _line(0.0)
+    for y, seen in ((0.0, False), (LINE_HALF_WIDTH_M + 0.005, False), (LINE_HALF_WIDTH_M + 0.02, True)):
+        o = _observe(MetaDriveObservation(STRAIGHT, np.vstack([line, _line(-3.0)])), y=y)
+        expect = 0.02 / 50 if seen else (3.0 + y - LINE_HALF_WIDTH_M) / 50  # ray 6 points right, at the lines
+        assert o[6] == pytest.approx(expect, abs=1e-6), y
+
+
+def test_lines_are_metadrives_2m_pieces_without_the_tail():
+    # a 9.5 m solid line is built from 2 m pieces up to 8 m; a 3 m one (under 4 m) as logged; a piece whose middle
+    # is over 256 m from the ego's first position along either axis is not built
+    ego = track("ego", 50.0 + 0.8 * np.arange(91), LANE0_Y, 8.0)
+    base = road_scenario([ego])
+    lines = (Polyline("long", "ROAD_LINE_SOLID_SINGLE_WHITE", np.array([[0.0, 5.0], [9.5, 5.0]])),
+             Polyline("short", "ROAD_LINE_SOLID_SINGLE_WHITE", np.array([[0.0, 7.0], [3.0, 7.0]])),
+             Polyline("far", "ROAD_LINE_SOLID_SINGLE_WHITE", np.array([[300.0, 9.0], [330.0, 9.0]])))
+    scenario = dataclasses.replace(base, map=MapData(road_lines=lines))
+    segs = continuous_line_segments(scenario)
+    long_ = segs[segs[:, 1] == 5.0]
+    np.testing.assert_allclose(long_[:, [0, 2]], [[0, 2], [2, 4], [4, 6], [6, 8]])
+    np.testing.assert_allclose(segs[segs[:, 1] == 7.0], [[0.0, 7.0, 3.0, 7.0]])
+    far = segs[segs[:, 1] == 9.0]
+    assert len(far) and (0.5 * (far[:, 0] + far[:, 2]) - 50.0 <= 256.0).all() and far[:, 2].max() < 310.0
 
 
 def test_side_detector_sees_no_broken_line_through_the_env(tmp_path):
     # the env's side detector casts against env.lines' continuous lines: a broken line 3 m left is not hit
     ego = track("ego", 50.0 + 0.8 * np.arange(91), LANE0_Y, 8.0)
     base = road_scenario([ego])
-    for kind, expect in (("ROAD_LINE_SOLID_SINGLE_WHITE", 3.0 / 50), ("ROAD_LINE_BROKEN_SINGLE_WHITE", 1.0)):
+    for kind, expect in (("ROAD_LINE_SOLID_SINGLE_WHITE", (3.0 - LINE_HALF_WIDTH_M) / 50),
+                         ("ROAD_LINE_BROKEN_SINGLE_WHITE", 1.0)):
         line = Polyline("l", kind, np.array([[0.0, LANE0_Y + 3.0], [500.0, LANE0_Y + 3.0]]))
         scene = dataclasses.replace(base, map=MapData(lanes=base.map.lanes, road_lines=(line,)))
         env = ScenarioDrivingEnv(scenario_objects=[scene], traffic="replay", cache_root=tmp_path,
@@ -73,7 +103,8 @@ def test_lidar_box_ahead_and_vehicle_resized_to_its_metadrive_class():
 
 def test_lidar_pedestrians_are_cylinders_and_cyclists_fixed_boxes():
     # through rows: a pedestrian (logged 1 x 1 m) 5 m ahead is a 0.35 m circle; a cyclist (logged 2.2 x 0.9 m)
-    # 10 m to the left, heading along +x, is a 1.75 x 0.4 m box; the same boxes without rows keep their logged size
+    # 10 m to the left, heading along +x, is MetaDrive's cyclist body: 0.4 m along its heading, 1.75 m across (ray 30
+    # meets it 0.875 m short of its centre); the same boxes without rows keep their logged size
     tracks = [track(kind.value, np.zeros(3), 0.0, 0.0, kind=kind)
               for kind in (ObjectType.PEDESTRIAN, ObjectType.CYCLIST, ObjectType.OTHER)]
     obs = MetaDriveObservation(STRAIGHT, np.zeros((0, 4)), tracks=tracks)
@@ -85,7 +116,7 @@ def test_lidar_pedestrians_are_cylinders_and_cyclists_fixed_boxes():
     off = 5.0 * math.sin(math.radians(3))  # ray 1 passes 0.26 m from the centre: it meets the circle
     assert o[1] == pytest.approx((5.0 * math.cos(math.radians(3)) - math.sqrt(0.35**2 - off**2)) / 50, abs=1e-6)
     assert o[2] == 1.0  # ray 2 passes 0.52 m from the centre: past the cylinder, though it meets the logged box
-    assert o[30] == pytest.approx((10.0 - 0.2) / 50, abs=1e-6)
+    assert o[30] == pytest.approx((10.0 - 0.875) / 50, abs=1e-6)
     assert o[60] == pytest.approx((10.0 - 0.5) / 50, abs=1e-6)  # the other object keeps its logged box
     logged = obs.observe(0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, boxes, kind)[LIDAR]
     assert logged[0] == pytest.approx(4.5 / 50, abs=1e-6) and logged[30] == pytest.approx(9.55 / 50, abs=1e-6)

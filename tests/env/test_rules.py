@@ -143,3 +143,18 @@ def test_footprint_meets_lines_geometry():
     assert not ContinuousLines(beside).touched_by(box) and not ContinuousLines(corner_miss).touched_by(box)
     assert ContinuousLines(np.vstack([beside, crossing])).touched_by(box)
     assert not ContinuousLines(np.zeros((0, 4))).touched_by(box)
+
+
+def test_a_chassis_touches_a_line_body_before_the_line_itself():
+    # MetaDrive's line is a body 0.075 m wide: a chassis 0.03 m from the line's middle touches it, 0.05 m does not;
+    # the grown box keeps the rectangle's shape and orientation
+    from srpl_sumo.env.lines import LINE_HALF_WIDTH_M, ContinuousLines, grown_box
+
+    box = np.array([[-2.0, -1.0], [2.0, -1.0], [2.0, 1.0], [-2.0, 1.0]])
+    grown = grown_box(box)
+    np.testing.assert_allclose(np.abs(grown), [[2.0 + LINE_HALF_WIDTH_M, 1.0 + LINE_HALF_WIDTH_M]] * 4)
+    near, far = np.array([[-10.0, 1.03, 10.0, 1.03]]), np.array([[-10.0, 1.05, 10.0, 1.05]])
+    assert not ContinuousLines(near).touched_by(box) and ContinuousLines(near).touched_by(grown)
+    assert not ContinuousLines(far).touched_by(grown)
+    turned = box @ np.array([[0.6, 0.8], [-0.8, 0.6]])
+    np.testing.assert_allclose(grown_box(turned), grown @ np.array([[0.6, 0.8], [-0.8, 0.6]]), atol=1e-12)
