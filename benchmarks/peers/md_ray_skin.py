@@ -39,4 +39,4 @@ if __name__ == "__main__":
     for half in ((7.0, 0.0375), (1.0, 0.0375), (7.0, 0.5)):
         for angle in (-math.pi / 2, -math.pi / 4, -0.1):
             for length in (50.0, 25.0):
-                print(f"{str(half):<20} {math.degrees(-angle):<22.1f} {length:5.0f} {skin(*half, angle, length):16.4f}")
+                print(f"{half!s:<20} {math.degrees(-angle):<22.1f} {length:5.0f} {skin(*half, angle, length):16.4f}")

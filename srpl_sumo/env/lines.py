@@ -21,7 +21,6 @@ from ..scenario.model import Scenario
 from ..sim.geometry import ray_distances
 from ..sim.sensors import BoundaryIndex, RangeSensorConfig, SideDetector
 
-
 RESAMPLE_M = 2.0  # ScenarioBlock.create_in_world: interval = 2
 LINE_HALF_WIDTH_M = 0.0375
 """Half the width of a line body: `BaseBlock._construct_lane_line_segment` builds each piece as a box of half

@@ -24,7 +24,7 @@ import numpy as np
 import shapely
 
 from ..scenario.model import ObjectType, Track
-from ..sim.sensors import Lidar, RangeSensorConfig, SideDetector
+from ..sim.sensors import Lidar, RangeSensorConfig
 from ..sim.traffic import KIND_VEHICLE
 from .lines import LineBodyDetector
 

@@ -23,8 +23,8 @@ import numpy as np
 
 from ..sim.traffic import KIND_HUMAN, KIND_OBJECT, KIND_VEHICLE
 from ..utils.geometry import wrap_scalar as _wrap
-from .lines import grown_box
 from .episode import EpisodeState, StepEvents, StepOutcome
+from .lines import grown_box
 from .reward import MetaDriveWeights, reward_terms, step_cost  # noqa: F401  (MetaDriveWeights re-exported)
 
 if TYPE_CHECKING:
