@@ -10,13 +10,14 @@ box too; bisection gives the largest gap between the ray's start and the box's s
 hit. `env.lines.RAY_SKIN_M` is that gap.
 """
 
+import argparse
 import math
-
-from panda3d.bullet import BulletBoxShape, BulletGhostNode, BulletWorld
-from panda3d.core import BitMask32, NodePath, Point3, Vec3
 
 
 def skin(half_x: float, half_y: float, angle: float, length: float) -> float:
+    from panda3d.bullet import BulletBoxShape, BulletGhostNode, BulletWorld
+    from panda3d.core import BitMask32, NodePath, Point3, Vec3
+
     world, root = BulletWorld(), NodePath("root")
     node = BulletGhostNode("line")
     node.addShape(BulletBoxShape(Vec3(half_x, half_y, 1.0)))
@@ -35,6 +36,7 @@ def skin(half_x: float, half_y: float, angle: float, length: float) -> float:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     print(f"{'box half extents m':<20} {'ray angle to the side':<22} {'ray m':>5} {'no hit within m':>16}")
     for half in ((7.0, 0.0375), (1.0, 0.0375), (7.0, 0.5)):
         for angle in (-math.pi / 2, -math.pi / 4, -0.1):
