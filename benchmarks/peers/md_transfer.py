@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-METRICS = ("success", "out_of_road", "cost", "route_completion")
+METRICS = ("success", "out_of_road", "cost", "route_completion", "reward", "length")
+"""Per episode in both simulators, in the CSV (the table prints the first four)."""
 
 
 def export_folder(paths: list[str], out: Path) -> list[dict]:

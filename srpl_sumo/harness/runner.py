@@ -11,6 +11,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -23,7 +24,7 @@ from srpl_sumo.harness.plan import Throughput, cell_cpus
 from srpl_sumo.harness.progress import MatrixProgress
 from srpl_sumo.harness.spec import MatrixSpec
 from srpl_sumo.utils.io import atomic_write_json
-from srpl_sumo.utils.provenance import versions
+from srpl_sumo.utils.provenance import record_start, versions
 
 
 @dataclass
@@ -98,7 +99,11 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
     result = MatrixResult(out)
     try:
         _check_spec(spec, out)
-        atomic_write_json(out / "versions.json", versions())
+        meta = versions()
+        atomic_write_json(out / "versions.json", meta)
+        warning = record_start(out, meta)
+        if warning:
+            print(warning, file=sys.stderr)
         all_cells = cells if cells is not None else matrix_cells(spec)
         by_id = {c.cell_id: c for c in all_cells}
         for c in all_cells:

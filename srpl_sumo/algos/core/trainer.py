@@ -8,6 +8,7 @@ import io
 import json
 import math
 import os
+import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,7 +17,7 @@ import gymnasium as gym
 import torch
 
 from srpl_sumo.utils.io import atomic_write, atomic_write_json, atomic_write_text
-from srpl_sumo.utils.provenance import scenario_set_hash, versions
+from srpl_sumo.utils.provenance import record_start, scenario_set_hash, versions
 
 from ..config import DRIVING_ENV_ID, TrainConfig
 from .learner import Learner
@@ -277,6 +278,9 @@ class Trainer:
         meta = versions()
         meta["scenario_set_hash"] = scenario_hash(self.config.env_kwargs)
         atomic_write_json(self.run_dir / "versions.json", meta)
+        warning = record_start(self.run_dir, meta)
+        if warning:
+            print(warning, file=sys.stderr)
 
     def _augmenter_state(self, with_buffers: bool) -> dict | None:
         if self.augmenter is None:
