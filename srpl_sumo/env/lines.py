@@ -71,19 +71,29 @@ def continuous_line_segments(scenario: Scenario) -> np.ndarray:
 
 
 def line_bodies(segments: np.ndarray, half_width_m: float = LINE_HALF_WIDTH_M) -> np.ndarray:
-    """(4M, 4) the edges of the boxes MetaDrive builds on the pieces (M, 4): both long sides, then both ends."""
+    """The edges of the boxes MetaDrive builds on the pieces (M, 4): both long sides of each, and the ends where a
+    chain of pieces starts or stops. Where one piece ends at the next one's start, their ends lie inside each
+    other's box but for a wedge of width about half_width x bend angle (0.004 m for 2 m pieces on a 20 m radius),
+    so they are left out: the ray cost grows with the edge count."""
     seg = np.asarray(segments, dtype=np.float64).reshape(-1, 4)
     p0, p1 = seg[:, :2], seg[:, 2:]
     d = p1 - p0
     n = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
     n *= half_width_m
+    joined = np.zeros(len(seg), dtype=bool)  # piece i ends where piece i + 1 starts
+    joined[:-1] = np.all(seg[1:, :2] == seg[:-1, 2:], axis=1)
+    starts = np.concatenate([[True], ~joined[:-1]]) if len(seg) else joined
     return np.vstack([np.hstack([p0 + n, p1 + n]), np.hstack([p0 - n, p1 - n]),
-                      np.hstack([p0 + n, p0 - n]), np.hstack([p1 + n, p1 - n])])
+                      np.hstack([p0 + n, p0 - n])[starts], np.hstack([p1 + n, p1 - n])[~joined]])
 
 
 RAY_SKIN_M = 0.01
 """A Bullet ray test reports no hit on a box that the ray starts inside or within this of (panda3d's
 `rayTestClosest` on a `BulletBoxShape`, docs/metadrive_observation.md "Line bodies")."""
+
+
+NEAR_BODY_M = 0.2
+"""A scan whose rays all meet their first line farther than this started clear of every body's skin."""
 
 
 class LineBodyDetector(SideDetector):
@@ -97,6 +107,9 @@ class LineBodyDetector(SideDetector):
         self.pieces = BoundaryIndex(pieces, self.config.range_m)
 
     def scan(self, x: float, y: float, heading: float) -> np.ndarray:
+        out = super().scan(x, y, heading)
+        if self.config.num_beams >= 4 and out.min() >= NEAR_BODY_M:
+            return out  # no body within the skin: a ray at most 45 degrees off its normal would meet it within 0.11 m
         near = self.pieces.near(x, y)
         p0, d = near[:, :2], near[:, 2:] - near[:, :2]
         length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
@@ -106,7 +119,7 @@ class LineBodyDetector(SideDetector):
         skin = RAY_SKIN_M
         inside = (along >= -skin) & (along <= length + skin) & (np.abs(across) <= self.half_width_m + skin)
         if not inside.any():
-            return super().scan(x, y, heading)
+            return out
         return ray_distances(np.array([x, y]), self._angles + heading, line_bodies(near[~inside], self.half_width_m),
                              self.config.range_m)
 
