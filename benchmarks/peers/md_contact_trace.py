@@ -11,7 +11,6 @@ what the contact model is for: in MetaDrive a replayed car that reaches a stoppe
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -98,15 +97,10 @@ def plot(rows: list[dict], out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--side", choices=("both", "metadrive"), default="both", help=argparse.SUPPRESS)
-    ap.add_argument("--policy", required=True)
-    ap.add_argument("--scenarios", nargs="+", required=True)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--metadrive-python", dest="peer", default=None)
-    ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
-    ap.add_argument("--name", default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--horizon", type=int, default=None, help=argparse.SUPPRESS)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from trace_common import stage, trace_parser
+
+    ap = trace_parser(__doc__)
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     if args.side == "metadrive":
@@ -114,21 +108,12 @@ def main(argv: list[str] | None = None) -> int:
                                args.horizon)
         print(json.dumps(rows))
         return 0
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from md_transfer import _write_csv, export_folder, metadrive_weights
+    from md_transfer import _write_csv
 
-    from srpl_sumo.utils.peers import peer_python
-
-    try:
-        peer = peer_python("metadrive", args.peer)
-    except FileNotFoundError as exc:
-        print(f"md_contact_trace: {exc}", file=sys.stderr)
+    staged = stage(args, "md_contact_trace")
+    if staged is None:
         return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    folder = out / "scenes"
-    written = export_folder(args.scenarios, folder)
-    (out / "weights.json").write_text(json.dumps(metadrive_weights()))
+    peer, out, folder, written = staged
     rows = []
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     for w in written:

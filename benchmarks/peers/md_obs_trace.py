@@ -165,15 +165,10 @@ def summarise(scene: str, rows: list[dict]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--side", choices=("both", "metadrive"), default="both", help=argparse.SUPPRESS)
-    ap.add_argument("--policy", required=True)
-    ap.add_argument("--scenarios", nargs="+", required=True)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--metadrive-python", dest="peer", default=None)
-    ap.add_argument("--cache-root", default=str(ROOT / "sumo_nets"))
-    ap.add_argument("--name", default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--horizon", type=int, default=None, help=argparse.SUPPRESS)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from trace_common import stage, trace_parser
+
+    ap = trace_parser(__doc__)
     ap.add_argument("--npz", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
@@ -181,23 +176,15 @@ def main(argv: list[str] | None = None) -> int:
         record_metadrive(args.policy, args.scenarios[0], args.name, str(Path(args.out) / "weights.json"),
                          args.horizon, args.npz)
         return 0
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from md_transfer import _write_csv, export_folder, metadrive_weights
+    from md_transfer import _write_csv
 
     from srpl_sumo.env import ScenarioDrivingEnv
     from srpl_sumo.env.config import task_config
-    from srpl_sumo.utils.peers import peer_python
 
-    try:
-        peer = peer_python("metadrive", args.peer)
-    except FileNotFoundError as exc:
-        print(f"md_obs_trace: {exc}", file=sys.stderr)
+    staged = stage(args, "md_obs_trace")
+    if staged is None:
         return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    folder = out / "scenes"
-    written = export_folder(args.scenarios, folder)
-    (out / "weights.json").write_text(json.dumps(metadrive_weights()))
+    peer, out, folder, written = staged
     env_vars = {**os.environ, "PYTHONPATH": str(ROOT)}
     traces: dict[str, list[dict]] = {}
     for w in written:
