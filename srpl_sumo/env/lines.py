@@ -9,7 +9,8 @@ logged polylines: a line longer than 4 m is resampled every 2 m from its start a
 the last whole 2 m (`utils/math.py:resample_polyline`), and a piece whose middle lies outside the 512 m
 square around the ego's first position is not built (`_construct_lane_line_segment`,
 `TerrainProperty.point_in_map`). Logged lines end where a lane ends, often just ahead of the ego: the last
-metre or so of a line that MetaDrive never built was a wall to this side detector (docs/metadrive_task.md).
+metre or so of a line that MetaDrive never built was a wall to this side detector (docs/metadrive_observation.md,
+"Line bodies").
 """
 
 from __future__ import annotations
