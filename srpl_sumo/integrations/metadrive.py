@@ -23,6 +23,13 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+
+def _wrap_to_pi(x: float) -> float:
+    """metadrive.utils.math.wrap_to_pi: into (-pi, pi]."""
+    a = x % (2 * np.pi)
+    return a - 2 * np.pi * (a > np.pi)
+
+
 MODULE = "srpl_sumo.integrations.metadrive"  # not __name__: it is "__main__" under `python -m`
 ENV_ID = "SRPLMetaDrive-v0"
 MAKE_ID = f"{MODULE}:{ENV_ID}"
@@ -92,10 +99,39 @@ class MetaDriveScenarioEnv(gym.Env):
         info["scenario_index"] = index
         return np.asarray(obs, np.float32), info
 
+    def _reward_terms(self, reward: float) -> dict[str, float]:
+        """ScenarioEnv.reward_function's terms for the step just taken, from the state it read (the navigation's
+        longitudes, lateral and reference heading, the action, the crash and line flags), named as this project's
+        env names its own (`reward_progress` ...): they sum to MetaDrive's reward, so a run here and one in MetaDrive
+        can be compared term by term (`episode_summary["sum_reward_*"]`)."""
+        cfg, v = self.md.config, self.md.agent
+        nav = v.navigation
+        terms = {"reward_progress": cfg["driving_reward"] * (nav.current_longitude - nav.last_longitude),
+                 "reward_lateral": -abs(nav.current_lateral) / cfg["max_lateral_dist"] * cfg["lateral_penalty"],
+                 "reward_heading": -_wrap_to_pi(abs(v.heading_theta - nav.current_heading_theta_at_long)) / np.pi
+                 * cfg["heading_penalty"],  # MetaDrive wraps the absolute difference
+                 "reward_steering": min(1 / max(v.speed, 1e-2) - abs(v.current_action[0]), 0)
+                 * cfg["steering_range_penalty"]}
+        dense = sum(terms.values())
+        clamped = max(dense, 0.0) if cfg["no_negative_reward"] else dense
+        step = clamped
+        for flag, key in (("crash_vehicle", "crash_vehicle_penalty"), ("crash_object", "crash_object_penalty"),
+                          ("crash_human", "crash_human_penalty")):
+            if getattr(v, flag):
+                step = -cfg[key]
+        if v.on_yellow_continuous_line or v.crash_sidewalk or v.on_white_continuous_line:
+            step = -cfg["on_lane_line_penalty"]
+        terms.update(reward_clamp=clamped - dense, reward_event=step - clamped, reward_terminal=float(reward) - step)
+        return {k: float(x) for k, x in terms.items()}
+
     def step(self, action):
         obs, r, tm, tc, info = self.md.step(np.asarray(action, np.float32))
         info = dict(info)
         info["cost"] = float(info.get("cost", 0.0))
+        terms = self._reward_terms(r)
+        info.update(terms)
+        for k, x in terms.items():
+            self._totals[f"sum_{k}"] = self._totals.get(f"sum_{k}", 0.0) + x
         self._totals["reward"] += float(r)
         self._totals["cost"] += info["cost"]
         self._totals["length"] += 1

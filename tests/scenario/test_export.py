@@ -128,4 +128,8 @@ def test_metadrive_loads_an_exported_gpudrive_scene_and_drives_it(shared_scenari
     assert 1 <= out["n"] <= 40 and out["episode_summary"]["length"] == out["n"]
     assert out["episode_summary"]["outcome"] in ("success", "out_of_road", "crash", "time_out")
     assert out["episode_summary"]["route_completion"] > 0.0  # throttle moved it along its route (MetaDrive lets RC pass 1)
+    # the reward terms, read from the state MetaDrive's reward function read, sum to its return
+    terms = {k: v for k, v in out["episode_summary"].items() if k.startswith("sum_reward_")}
+    assert len(terms) == 7 and sum(terms.values()) == pytest.approx(out["episode_summary"]["reward"], abs=1e-6)
+    assert terms["sum_reward_progress"] > 0.0
 
