@@ -194,6 +194,23 @@ def read_progress(run: Path) -> dict[str, np.ndarray]:
 
 
 LAST_EPOCHS = 5
+TERMS = ("progress", "lateral", "heading", "steering", "clamp", "event", "terminal")
+"""The reward terms both envs sum per episode (`charts/episode_sum_reward_*`: this env's rules, and the MetaDrive
+bridge's reading of ScenarioEnv.reward_function); they add up to the return."""
+
+
+def read_terms(run: Path) -> dict[str, float]:
+    """Whole-run mean per episode of each reward term, and of the episode length; {} where the run has no terms
+    (a MetaDrive run from before the bridge recorded them)."""
+    with open(run / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = {}
+    for name in (*TERMS, "length"):
+        key = f"charts/episode_{'length' if name == 'length' else 'sum_reward_' + name}"
+        vals = [float(r[key]) for r in rows if r.get(key) not in (None, "")]
+        if vals:
+            out[f"{name}, whole run"] = float(np.nanmean(vals))
+    return out if len(out) == len(TERMS) + 1 else {}
 
 
 def read_worker_cpu_s(run: Path) -> float:
@@ -233,14 +250,18 @@ def summarise_learning(out: Path, seeds: list[int]) -> int:
             last = {f"{label}, last {LAST_EPOCHS}": float(np.nanmean(p[key][-LAST_EPOCHS:])) for key, label in CURVES}
             whole = {f"{label}, whole run": float(np.nanmean(p[key])) for key, label in CURVES}
             worker_cpu_s = read_worker_cpu_s(run)
+            terms = read_terms(run)
             rows.append({"sim": sim, "seed": seed, "steps": steps, "wall_s": wall_s, "steps_per_s": steps / wall_s,
-                         "env_cpu_ms_per_step": 1e3 * worker_cpu_s / steps, **final, **last, **whole})
+                         "env_cpu_ms_per_step": 1e3 * worker_cpu_s / steps, **final, **last, **whole, **terms})
             print(f"{sim:<10} {seed:>4} {steps:7.0f} {wall_s:8.1f} {steps / wall_s:8.1f} {final['return']:8.2f} "
                   f"{final['route completion']:8.3f} {final['success rate']:8.2f} {final['cost per episode']:10.2f}"
                   f"   last {LAST_EPOCHS}: R {last[f'return, last {LAST_EPOCHS}']:.2f} RC "
                   f"{last[f'route completion, last {LAST_EPOCHS}']:.3f}; whole run: R "
                   f"{whole['return, whole run']:.2f} cost {whole['cost per episode, whole run']:.2f}; env CPU "
                   f"{1e3 * worker_cpu_s / steps:.2f} ms/step")
+            if terms:
+                print(f"{'':<15} reward terms per episode, whole run: " +
+                      ", ".join(f"{k.split(',')[0]} {v:.2f}" for k, v in terms.items()))
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "learning.png", dpi=120)
