@@ -15,6 +15,8 @@ metre or so of a line that MetaDrive never built was a wall to this side detecto
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 
@@ -126,13 +128,16 @@ class LineBodyDetector(SideDetector):
 
 
 def grown_box(box: np.ndarray, margin_m: float = LINE_HALF_WIDTH_M) -> np.ndarray:
-    """A rectangle (4, 2) grown by `margin_m` on every side: it meets a segment exactly when the rectangle meets the
-    segment's body of half width `margin_m` (up to the body's rounded corners, never more than 0.016 m out)."""
-    b = np.asarray(box, dtype=np.float64)
-    out = b.copy()
-    for v in (b - np.roll(b, 1, axis=0), b - np.roll(b, -1, axis=0)):  # away from each neighbouring corner
-        out += margin_m * v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
-    return out
+    """A rectangle (4, 2), corners in order around it, grown by `margin_m` on every side: it meets a segment exactly
+    when the rectangle meets the segment's body of half width `margin_m` (up to the body's rounded corners, never
+    more than margin x (sqrt(2) - 1) out). Scalar arithmetic: the rules call it every step."""
+    (x0, y0), (x1, y1), _, (x3, y3) = box.tolist()
+    ax, ay = x0 - x1, y0 - y1  # corner 0 away from corner 1, and away from corner 3: the two axes
+    cx, cy = x0 - x3, y0 - y3
+    ka, kc = margin_m / max(math.hypot(ax, ay), 1e-12), margin_m / max(math.hypot(cx, cy), 1e-12)
+    ax, ay, cx, cy = ax * ka, ay * ka, cx * kc, cy * kc
+    return np.asarray(box, dtype=np.float64) + np.array(((ax + cx, ay + cy), (cx - ax, cy - ay),
+                                                         (-ax - cx, -ay - cy), (ax - cx, ay - cy)))
 
 
 class ContinuousLines:
