@@ -23,12 +23,14 @@ _PACKAGES = ("srpl-sumo", "numpy", "scipy", "pandas", "torch", "gymnasium", "lib
 
 def source_revision(root: Path = SOURCE_ROOT) -> str:
     """The git commit the package runs from, "+dirty" when tracked files differ from it; "unknown" outside a
-    git checkout (an installed wheel) or without git."""
+    git checkout of it (an installed wheel, even one in a venv inside some other checkout) or without git."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10,
                               check=True).stdout.strip()
 
     try:
+        if Path(git("rev-parse", "--show-toplevel")).resolve() != Path(root).resolve():
+            return "unknown"
         commit = git("rev-parse", "HEAD")
         dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
     except (OSError, subprocess.SubprocessError):

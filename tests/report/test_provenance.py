@@ -27,6 +27,8 @@ def test_source_revision_is_the_checkouts_commit_and_says_when_tracked_files_dif
     (tmp_path / "a.py").write_text("x = 2\n")
     assert source_revision(tmp_path) == head + "+dirty"
     assert source_revision(tmp_path / "nowhere") == "unknown"
+    (tmp_path / "venv" / "lib").mkdir(parents=True)  # an installed copy inside some other checkout is not that checkout
+    assert source_revision(tmp_path / "venv" / "lib") == "unknown"
     assert "srpl-sumo source" in versions()
 
 
