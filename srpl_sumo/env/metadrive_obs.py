@@ -55,8 +55,8 @@ CYCLIST_SIZE_M = (0.4, 1.75)
 """A replayed cyclist's box whatever its logged size: (along its heading, across). MetaDrive's `Cyclist` body is
 `BulletBoxShape((DEFAULT_WIDTH / 2, DEFAULT_LENGTH / 2, ...))`, 0.4 m on the local x axis and 1.75 m on y, but
 unlike `BaseVehicle.set_heading_theta` (which turns by -90 degrees so that local y points ahead) a traffic
-participant's heading turns local x ahead: the 1.75 m side lies across the cyclist's heading (measured with
-`benchmarks/peers/md_obs_trace.py`: the beams then agree to 0.01 m)."""
+participant's heading turns local x ahead: the 1.75 m side lies across the cyclist's heading (the check against
+MetaDrive's beams: docs/metadrive_observation.md)."""
 
 
 SIMPLIFY_M = 0.005
