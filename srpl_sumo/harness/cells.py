@@ -88,12 +88,17 @@ def matrix_params(spec: MatrixSpec) -> list[CellParams]:
 
 
 def matrix_cells(spec: MatrixSpec) -> list[Cell]:
-    """Every cell of the matrix, dependencies before dependants; ids are unique."""
+    """Every cell of the matrix, dependencies before dependants; ids are unique.
+
+    The order is the runner's preference among ready cells: the data, the Expert's evaluations and the
+    observation set (minutes: the Expert's rows check the data before hours of training), then each agent's
+    training followed by the cells that judge it. A run longer than one sitting thus reports each agent when it
+    finishes training, not only after the last one.
+    """
     cells: dict[str, Cell] = {}
     for p in matrix_params(spec):
         cells.setdefault(p.cell_id(), Cell.of(p))
-    priority = {"data": 0, "train": 1, "obs": 2, "eval": 3, "stab": 4}
-    return sorted(cells.values(), key=lambda c: priority[c.kind])  # stable: long training cells start first
+    return list(cells.values())
 
 
 # ----------------------------------------------------------------------------- execution

@@ -37,6 +37,19 @@ def test_runs_in_dependency_order_and_skips_finished(tmp_path):
     assert sorted(executions(tmp_path)) == sorted(first.ran)  # nothing executed twice
 
 
+def test_an_agent_is_judged_as_soon_as_it_has_trained(tmp_path):
+    """A matrix longer than one sitting reports each agent when it finishes, not after the last training."""
+    cells = matrix_cells(PRESETS["real_2core"])
+    pos = {c.cell_id: i for i, c in enumerate(cells)}
+    trains = [c for c in cells if c.kind == "train"]
+    judged = [c for c in cells if trains[0].cell_id in c.deps]
+    assert judged and all(pos[c.cell_id] < pos[trains[1].cell_id] for c in judged)
+    assert all(pos[c.cell_id] < pos[trains[0].cell_id] for c in cells if c.kind in ("data", "obs")
+               or (c.kind == "eval" and c.params["agent"] == "expert"))
+    run_matrix(SPEC, tmp_path, LocalBackend(1), cell_fn=chain_cell, cells=chain(2), report=False, progress=False)
+    assert executions(tmp_path) == ["data", "train-0", "eval-0", "train-1", "eval-1"]
+
+
 def test_failure_is_one_line_blocks_dependants_and_rerun_retries(tmp_path, monkeypatch):
     cells = chain(2)
     monkeypatch.setenv("FAKE_FAIL_ON", "train-0")
