@@ -104,7 +104,7 @@ def error_table(params, traces: list[dict], step: int = STEPS) -> dict[str, list
 
 def print_table(title: str, table: dict) -> None:
     print(title)
-    print(f"| sequence | traces | median pos err m | median speed err m/s | max pos err m | max speed err m/s |")
+    print("| sequence | traces | median pos err m | median speed err m/s | max pos err m | max speed err m/s |")
     print("|---|---|---|---|---|---|")
     for k, (pm, sm, px, sx, n) in table.items():
         print(f"| {k} | {n} | {pm:.3f} | {sm:.3f} | {px:.3f} | {sx:.3f} |")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import pickle
 
-import pytest
-
 from srpl_sumo.cli import main
 from srpl_sumo.scenario import load_all
 
