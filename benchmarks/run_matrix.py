@@ -65,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--plan", action="store_true", help="print cells, env steps, throughput, estimated wall time "
                                                        "and disk, then stop (runs nothing)")
+    p.add_argument("--report", action="store_true",
+                   help="write the report of the run directory from its finished cells, then stop (runs nothing; "
+                        "safe beside a running matrix, which rebuilds it as each agent is judged)")
     p.add_argument("--cpus", type=int, metavar="N", help="with --plan: also estimate a Ray cluster of N CPUs")
     p.add_argument("--recalibrate", action="store_true",
                    help="with --plan: measure throughput again instead of using the saved calibration")
@@ -86,6 +89,27 @@ def print_plan(spec: MatrixSpec, args: argparse.Namespace) -> int:
     local = args.workers if args.backend == "local" and args.workers else None
     print(format_plan(spec, make_plan(spec, throughput, local_cpus=local, cluster_cpus=args.cpus,
                                       data_jobs=args.data_jobs)))
+    return 0
+
+
+def print_report(spec: MatrixSpec, out: Path) -> int:
+    """--report: the tables of whatever cells are finished, without the run lock (the writes are atomic)."""
+    from srpl_sumo.harness.report_builder import build_report
+
+    if not (out / "spec.json").is_file():
+        print(f"error: {out / 'spec.json'}: no matrix run in this directory (run it first, or name it with --out)",
+              file=sys.stderr)
+        return 2
+    from srpl_sumo.harness.runner import check_spec
+
+    try:
+        check_spec(spec, out)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    written = build_report(spec, out)
+    print(written["table_i"]["md"].read_text(encoding="utf-8"))
+    print(f"index: {written['index']}")
     return 0
 
 
@@ -153,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.plan:
         return print_plan(spec, args)
     out = args.out or Path("reports") / run_name(spec)
+    if args.report:
+        return print_report(spec, out)
     try:
         backend = make_backend(args.backend, args.workers, args.ray_address, shared_dir=args.shared_run_dir)
         t0 = time.perf_counter()

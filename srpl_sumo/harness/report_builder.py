@@ -1,7 +1,8 @@
 """The report stage of a matrix run: read finished cells' files, write every table and plot and index.md.
 
-Cheap and deterministic, so it is rebuilt on every call of `run_matrix` from whatever cells are finished
-(missing agents show as empty cells rather than stopping the report). One function per report section;
+Cheap and deterministic, so it is rebuilt from whatever cells are finished: by `run_matrix` each time an agent
+is judged and at the end of every call, and by `run_matrix.py --report` (missing agents show as empty cells
+rather than stopping the report; the index says how many cells are finished). One function per report section;
 cells are found by the ids of `harness/ids.py`.
 """
 
@@ -20,7 +21,7 @@ from srpl_sumo.evaluation.analysis import StabilisationResult, robustness_summar
 from srpl_sumo.evaluation.stats import paired_wilcoxon
 from srpl_sumo.evaluation.summary import per_scenario_means, summarise_episodes
 from srpl_sumo.harness import ids
-from srpl_sumo.harness.cells import cell_dir, is_done, read_done
+from srpl_sumo.harness.cells import cell_dir, is_done, matrix_cells, read_done
 from srpl_sumo.harness.spec import MatrixSpec
 from srpl_sumo.report.index import write_index
 from srpl_sumo.report.plots import plot_action_scatter, plot_robustness, plot_training_curves, read_training_curve
@@ -339,8 +340,11 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
     _stabilisation_section(run, written)
     curve_notes = _training_curves_section(run, written)
     trained = spec.trained_datasets
+    counts = {a: len(spec.seeds_of(a)) for a in spec.algos}
+    seeds = (f"{next(iter(counts.values()), 0)} seeds" if len(set(counts.values())) <= 1 else
+             "seeds " + ", ".join(f"{a} {n}" for a, n in counts.items()))
     notes = [(f"matrix `{spec.name}` (spec hash `{spec.spec_hash()}`): {len(spec.algos)} algorithms x "
-              f"{len(spec.srpl)} variants x {len(trained)} datasets x {len(spec.seeds)} seeds, "
+              f"{len(spec.srpl)} variants x {len(trained)} datasets x {seeds}, "
               f"{spec.total_steps:,} steps per run; task `{spec.task}`, rules `{spec.rules}`")]
     notes += [f"{d.title}: scene split `{d.split_hash}` ("
               + (f"{d.train_count} train / {d.val_count} validation scenes)" if d.trained else
@@ -353,6 +357,11 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
     if len(trained) < len(spec.datasets):
         notes.append("evaluated only (no agent trains on it; Expert and zero-shot transfer in Table II): "
                      + ", ".join(d.title for d in spec.datasets if not d.trained))
+    cells = matrix_cells(spec)
+    finished = sum(is_done(run.run_dir, c.cell_id) for c in cells)
+    if finished < len(cells):
+        notes.insert(1, f"**partial: {finished} of {len(cells)} cells finished** (the tables hold the finished "
+                        "agents; the same command resumes the run)")
     if wall_s is not None:
         notes.append(f"wall time of the last call: {wall_s:.0f} s")
     check = driving_check(all_episodes)

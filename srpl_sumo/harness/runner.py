@@ -1,4 +1,5 @@
-"""`run_matrix`: run every unfinished cell of a spec on a backend, then write the report.
+"""`run_matrix`: run every unfinished cell of a spec on a backend, writing the report as each agent is judged
+and again at the end.
 
 Resumable by construction: a cell with a `done.json` is skipped, an unfinished training cell resumes
 from its checkpoint, and a cell is submitted as soon as the cells it reads are finished. One runner per
@@ -67,7 +68,8 @@ def _lock(out_dir: Path):
     return f
 
 
-def _check_spec(spec: MatrixSpec, out_dir: Path) -> None:
+def check_spec(spec: MatrixSpec, out_dir: Path) -> None:
+    """Refuse a run directory that holds another matrix; record the spec in a new one."""
     path = out_dir / "spec.json"
     new = spec.to_dict()
     if path.is_file():
@@ -98,7 +100,7 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
     backend = backend or LocalBackend()
     result = MatrixResult(out)
     try:
-        _check_spec(spec, out)
+        check_spec(spec, out)
         meta = versions()
         atomic_write_json(out / "versions.json", meta)
         warning = record_start(out, meta)
@@ -114,7 +116,8 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
         result.skipped = [c.cell_id for c in all_cells if c.cell_id in done]
         context = {"cache_root": str(Path(cache_root).resolve()), "data_jobs": int(data_jobs)}
         bar = MatrixProgress(spec, all_cells, done, out, enabled=progress, throughput=throughput)
-        _schedule(all_cells, done, out, backend, cell_fn, context, result, bar, on_event)
+        group_done = _report_when_judged(spec, out, all_cells, result, bar, t0) if report else None
+        _schedule(all_cells, done, out, backend, cell_fn, context, result, bar, on_event, group_done)
         if report:
             from srpl_sumo.harness.report_builder import build_report
 
@@ -126,6 +129,33 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
                                              "wall_s": round(result.wall_s, 2), "backend": backend.name})
         lock.close()
     return result
+
+
+def _report_when_judged(spec: MatrixSpec, out: Path, cells: list[Cell], result: MatrixResult, bar: MatrixProgress,
+                        t0: float) -> Callable[[Cell, set[str]], None]:
+    """A hook that rebuilds the report each time a group of cells is all finished: the data, the Expert's
+    evaluations and the observation set; or one agent's training and every cell that judges it. A run that
+    spans several sittings thus shows each agent's rows as soon as they exist (the last call's report too)."""
+    from srpl_sumo.harness.report_builder import build_report
+
+    kinds = {c.cell_id: c.kind for c in cells}
+
+    def group(c: Cell) -> str:
+        return c.cell_id if c.kind == "train" else next((d for d in c.deps if kinds.get(d) == "train"), "")
+
+    members: dict[str, list[str]] = {}
+    for c in cells:
+        members.setdefault(group(c), []).append(c.cell_id)
+
+    def hook(cell: Cell, done: set[str]) -> None:
+        if not all(m in done for m in members[group(cell)]):
+            return
+        try:
+            build_report(spec, out, wall_s=time.perf_counter() - t0, failed=result.failed)
+        except Exception as exc:  # noqa: BLE001  (the cells go on; the report at the end raises)
+            bar.write(f"report: not rebuilt after {cell.cell_id}: {type(exc).__name__}: {exc}")
+
+    return hook
 
 
 def _block_failed(pending: list[Cell], result: MatrixResult, bar) -> None:
@@ -144,7 +174,8 @@ def _block_failed(pending: list[Cell], result: MatrixResult, bar) -> None:
 
 def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
               context: Mapping[str, Any], result: MatrixResult, bar: MatrixProgress,
-              on_event: Callable[[str, str], None] | None) -> None:
+              on_event: Callable[[str, str], None] | None,
+              on_done: Callable[[Cell, set[str]], None] | None = None) -> None:
     pending = [c for c in cells if c.cell_id not in done]
     if not pending:
         bar.close()
@@ -180,6 +211,8 @@ def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, ce
                     result.ran.append(c.cell_id)
                     if on_event:
                         on_event("done", c.cell_id)
+                    if on_done:
+                        on_done(c, done)
                 else:
                     result.failed[c.cell_id] = res.get("error", "failed")
                     bar.write(f"{c.cell_id}: {result.failed[c.cell_id]} (traceback: {describe_failure(out, c.cell_id)})")

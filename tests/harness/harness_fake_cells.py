@@ -45,6 +45,13 @@ def chain_cell(cell: Cell, run_dir: Path, out: Path, context) -> dict:
     return {"value": value}
 
 
+def index_seen_cell(cell: Cell, run_dir: Path, out: Path, context) -> dict:
+    """`chain_cell` that first logs whether the run's report index exists when it starts."""
+    with open(Path(run_dir) / "index_seen.log", "a", encoding="utf-8") as f:
+        f.write(f"{cell.cell_id} {int((Path(run_dir) / 'index.md').is_file())}\n")
+    return chain_cell(cell, run_dir, out, context)
+
+
 def chain(n_train: int = 3, steps: int = 0, sleep_s: float = 0.0) -> list[Cell]:
     """data -> train_i -> eval_i, like a small matrix."""
     cells = [Cell("data", "data", {"value": 1})]

@@ -73,7 +73,8 @@ def test_cluster_without_shared_storage_survives_node_and_driver_kills(reference
               "the interrupted training cells finished on the other nodes")
         os.killpg(proc.pid, signal.SIGKILL)  # then the driver dies
         proc.wait()
-        assert not (out / "tables").exists()
+        index = out / "index.md"  # a report of the groups finished before the kill, if any, says it is partial
+        assert not index.exists() or "**partial:" in index.read_text(encoding="utf-8")
         assert not (cell_dir(out, "stab-womd-ppo_lag-srpl-s0") / "done.json").exists()
         res = run_matrix(SPEC, out, RayBackend(cluster.address, scratch_root=str(scratch), sync_s=0.2),
                          cache_root=CACHE, progress=False)

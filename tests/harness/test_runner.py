@@ -50,6 +50,17 @@ def test_an_agent_is_judged_as_soon_as_it_has_trained(tmp_path):
     assert executions(tmp_path) == ["data", "train-0", "eval-0", "train-1", "eval-1"]
 
 
+def test_the_report_follows_a_long_run_and_says_it_is_partial(tmp_path):
+    from harness_fake_cells import index_seen_cell
+
+    res = run_matrix(SPEC, tmp_path, LocalBackend(1), cell_fn=index_seen_cell, cells=chain(2), progress=False)
+    assert res.ok
+    seen = dict(line.split() for line in (tmp_path / "index_seen.log").read_text().splitlines())
+    assert seen == {"data": "0", "train-0": "1", "eval-0": "1", "train-1": "1", "eval-1": "1"}  # after `data`
+    n = len(matrix_cells(SPEC))  # the fake cells finish none of the smoke matrix's own cells
+    assert f"**partial: 0 of {n} cells finished**" in (tmp_path / "index.md").read_text()
+
+
 def test_failure_is_one_line_blocks_dependants_and_rerun_retries(tmp_path, monkeypatch):
     cells = chain(2)
     monkeypatch.setenv("FAKE_FAIL_ON", "train-0")

@@ -108,7 +108,8 @@ def test_killed_run_reruns_to_identical_tables_without_redoing_finished_cells(re
     finished = _done(out)
     in_progress = _training_in_progress(out, trains)
     assert in_progress and not trains <= set(finished), "the kill came after training had finished"
-    assert not (out / "tables").exists()
+    index = out / "index.md"  # a report of the groups finished before the kill, if any, says it is partial
+    assert not index.exists() or "**partial:" in index.read_text(encoding="utf-8")
     rerun = run_matrix(SPEC, out, LocalBackend(2), cache_root=CACHE, progress=False)
     assert rerun.ok, rerun.failed
     assert sorted(rerun.skipped) == sorted(finished)

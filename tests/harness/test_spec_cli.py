@@ -111,3 +111,21 @@ def test_cli_reports_bad_user_data_in_one_line(tmp_path, capsys):
     assert f"FAILED data-womd: ValueError: {missing}: --womd: no such file or folder" in err
     assert f"FAILED data-nuplan: ValueError: {missing}: --nuplan: no such file or folder" in err
     assert "cells not run because a cell they need failed" in err and "Traceback" not in err
+
+
+def test_report_flag_writes_the_finished_cells_tables_and_runs_nothing(tmp_path, capsys):
+    cli = _cli()
+    out = tmp_path / "run"
+    assert cli.main(["--preset", "smoke", "--report", "--out", str(out)]) == 2
+    assert f"{out / 'spec.json'}: no matrix run in this directory" in capsys.readouterr().err
+    out.mkdir()
+    from srpl_sumo.utils.io import atomic_write_json
+
+    atomic_write_json(out / "spec.json", PRESETS["smoke"].narrowed(total_steps=1200).to_dict())
+    assert cli.main(["--preset", "smoke", "--report", "--out", str(out)]) == 2
+    assert "the run directory holds a different matrix" in capsys.readouterr().err
+    atomic_write_json(out / "spec.json", PRESETS["smoke"].to_dict())
+    assert cli.main(["--preset", "smoke", "--report", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "In-distribution evaluation results" in text and not (out / "cells").exists()
+    assert "**partial: 0 of" in (out / "index.md").read_text()
