@@ -328,6 +328,15 @@ def publish_policies(run: _Run) -> list[Path]:
     return out
 
 
+def _calls(run_dir: Path) -> dict[str, Any] | None:
+    """`calls.json` as the runner writes it, or None (absent or unreadable: the note is left out)."""
+    try:
+        calls = json.loads((run_dir / "calls.json").read_text(encoding="utf-8"))
+        return calls if isinstance(calls.get("calls"), list) and float(calls["wall_s"]) >= 0 else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
 def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
                  failed: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Write tables/, plots/ and index.md under `run_dir`; returns the written paths by name."""
@@ -364,6 +373,10 @@ def build_report(spec: MatrixSpec, run_dir: Path, wall_s: float | None = None,
                         "agents; the same command resumes the run)")
     if wall_s is not None:
         notes.append(f"wall time of the last call: {wall_s:.0f} s")
+    calls = _calls(run.run_dir)
+    if calls:
+        notes.append(f"wall time of the run: {calls['wall_s'] / 3600:.2f} h over {len(calls['calls'])} "
+                     f"call{'s' if len(calls['calls']) != 1 else ''} of run_matrix (`calls.json`)")
     check = driving_check(all_episodes)
     if check:
         notes.append(check)

@@ -51,6 +51,30 @@ class MatrixResult:
 
 
 PROGRESS_POLL_S = 2.0
+HEARTBEAT_S = 60.0
+"""How often a call records its wall time so far in `<run>/calls.json` (a killed call loses at most this)."""
+
+
+class CallClock:
+    """Every call's start and wall time in `<run>/calls.json`, this one's updated as it runs: a run that spans
+    several calls (sittings, kills, resumes) can state its whole wall time."""
+
+    def __init__(self, out: Path, t0: float):
+        self.path, self.t0, self.last = out / "calls.json", t0, -HEARTBEAT_S
+        try:
+            calls = list(json.loads(self.path.read_text(encoding="utf-8"))["calls"]) if self.path.is_file() else []
+        except (ValueError, KeyError, TypeError):
+            print(f"{self.path}: calls: unreadable, the earlier calls' wall time is lost", file=sys.stderr)
+            calls = []
+        self.calls = calls + [{"start_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "wall_s": 0.0}]
+
+    def tick(self, force: bool = False) -> None:
+        now = time.perf_counter()
+        if force or now - self.last >= HEARTBEAT_S:
+            self.calls[-1]["wall_s"] = round(now - self.t0, 1)
+            atomic_write_json(self.path, {"wall_s": round(sum(c["wall_s"] for c in self.calls), 1),
+                                          "calls": self.calls})
+            self.last = now
 """How often the progress display reads the running training cells' progress."""
 
 
@@ -99,6 +123,7 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
     lock = _lock(out)
     backend = backend or LocalBackend()
     result = MatrixResult(out)
+    clock = CallClock(out, t0)
     try:
         check_spec(spec, out)
         meta = versions()
@@ -117,13 +142,15 @@ def run_matrix(spec: MatrixSpec, out_dir: str | os.PathLike, backend: Backend | 
         context = {"cache_root": str(Path(cache_root).resolve()), "data_jobs": int(data_jobs)}
         bar = MatrixProgress(spec, all_cells, done, out, enabled=progress, throughput=throughput)
         group_done = _report_when_judged(spec, out, all_cells, result, bar, t0) if report else None
-        _schedule(all_cells, done, out, backend, cell_fn, context, result, bar, on_event, group_done)
+        _schedule(all_cells, done, out, backend, cell_fn, context, result, bar, on_event, group_done, clock)
+        clock.tick(force=True)
         if report:
             from srpl_sumo.harness.report_builder import build_report
 
             result.report = build_report(spec, out, wall_s=time.perf_counter() - t0, failed=result.failed)
     finally:
         backend.close()
+        clock.tick(force=True)
         result.wall_s = time.perf_counter() - t0
         atomic_write_json(out / "run.json", {"ran": result.ran, "skipped": result.skipped, "failed": result.failed,
                                              "wall_s": round(result.wall_s, 2), "backend": backend.name})
@@ -175,7 +202,7 @@ def _block_failed(pending: list[Cell], result: MatrixResult, bar) -> None:
 def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, cell_fn: CellFn,
               context: Mapping[str, Any], result: MatrixResult, bar: MatrixProgress,
               on_event: Callable[[str, str], None] | None,
-              on_done: Callable[[Cell, set[str]], None] | None = None) -> None:
+              on_done: Callable[[Cell, set[str]], None] | None = None, clock: CallClock | None = None) -> None:
     pending = [c for c in cells if c.cell_id not in done]
     if not pending:
         bar.close()
@@ -199,7 +226,9 @@ def _schedule(cells: list[Cell], done: set[str], out: Path, backend: Backend, ce
                         result.failed[c.cell_id] = "dependencies not finished"
                     pending.clear()
                 break
-            for handle in backend.wait_any(list(running), timeout=PROGRESS_POLL_S if bar.enabled else None):
+            if clock:
+                clock.tick()
+            for handle in backend.wait_any(list(running), timeout=PROGRESS_POLL_S if bar.enabled else HEARTBEAT_S):
                 c = running.pop(handle)
                 try:
                     res = backend.result(handle)

@@ -35,6 +35,9 @@ def test_runs_in_dependency_order_and_skips_finished(tmp_path):
                         progress=False)
     assert second.ran == [] and sorted(second.skipped) == sorted(first.ran)
     assert sorted(executions(tmp_path)) == sorted(first.ran)  # nothing executed twice
+    calls = json.loads((tmp_path / "calls.json").read_text())  # each call's wall time, for a run over sittings
+    assert [c["wall_s"] for c in calls["calls"]] == pytest.approx([first.wall_s, second.wall_s], abs=0.2)
+    assert calls["wall_s"] == pytest.approx(sum(c["wall_s"] for c in calls["calls"]), abs=0.11)
 
 
 def test_an_agent_is_judged_as_soon_as_it_has_trained(tmp_path):
@@ -58,7 +61,8 @@ def test_the_report_follows_a_long_run_and_says_it_is_partial(tmp_path):
     seen = dict(line.split() for line in (tmp_path / "index_seen.log").read_text().splitlines())
     assert seen == {"data": "0", "train-0": "1", "eval-0": "1", "train-1": "1", "eval-1": "1"}  # after `data`
     n = len(matrix_cells(SPEC))  # the fake cells finish none of the smoke matrix's own cells
-    assert f"**partial: 0 of {n} cells finished**" in (tmp_path / "index.md").read_text()
+    index = (tmp_path / "index.md").read_text()
+    assert f"**partial: 0 of {n} cells finished**" in index and "h over 1 call of run_matrix" in index
 
 
 def test_failure_is_one_line_blocks_dependants_and_rerun_retries(tmp_path, monkeypatch):
