@@ -51,6 +51,7 @@ class MatrixResult:
 
 
 PROGRESS_POLL_S = 2.0
+"""How often the progress display reads the running training cells' progress."""
 HEARTBEAT_S = 60.0
 """How often a call records its wall time so far in `<run>/calls.json` (a killed call loses at most this)."""
 
@@ -63,6 +64,8 @@ class CallClock:
         self.path, self.t0, self.last = out / "calls.json", t0, -HEARTBEAT_S
         try:
             calls = list(json.loads(self.path.read_text(encoding="utf-8"))["calls"]) if self.path.is_file() else []
+            if not all(isinstance(c, dict) and isinstance(c.get("wall_s"), (int, float)) for c in calls):
+                raise TypeError("an entry without wall_s")
         except (ValueError, KeyError, TypeError):
             print(f"{self.path}: calls: unreadable, the earlier calls' wall time is lost", file=sys.stderr)
             calls = []
@@ -75,7 +78,6 @@ class CallClock:
             atomic_write_json(self.path, {"wall_s": round(sum(c["wall_s"] for c in self.calls), 1),
                                           "calls": self.calls})
             self.last = now
-"""How often the progress display reads the running training cells' progress."""
 
 
 class RunLockedError(RuntimeError):
