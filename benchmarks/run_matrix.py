@@ -86,8 +86,8 @@ def print_plan(spec: MatrixSpec, args: argparse.Namespace) -> int:
         print("error: --cpus: must be >= 1", file=sys.stderr)
         return 2
     throughput = load_or_calibrate(spec, CALIBRATION, fresh=args.recalibrate)
-    local = args.workers if args.backend == "local" and args.workers else None
-    print(format_plan(spec, make_plan(spec, throughput, local_cpus=local, cluster_cpus=args.cpus,
+    slots = args.workers if args.backend == "local" and args.workers else None
+    print(format_plan(spec, make_plan(spec, throughput, local_slots=slots, cluster_cpus=args.cpus,
                                       data_jobs=args.data_jobs)))
     return 0
 

@@ -2,9 +2,10 @@
 
 The cost model is per cell, from throughput measured on this machine: a few seconds of calibration
 (one short training run per SRPL variant at the spec's network sizes, Expert episodes, conversions) or
-the figures the last calibration saved. Wall time is a list-scheduling simulation of the runner itself
-(dependencies, cells started in the runner's order, a training cell taking `num_workers` CPUs), for the
-local backend (this machine's cores) and for a Ray cluster of N CPUs.
+the figures the last calibration saved. Wall time is a simulation of the runner's own schedule
+(dependencies, cells started in the runner's order): on a Ray cluster of N CPUs a cell starts when its CPUs
+(`num_workers` for training) are free and runs alone on them; the local backend starts up to `--workers` cells
+(default: one per core) whatever their CPUs, and the cells running share the cores (`simulate_wall`).
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ class Throughput:
     collect_s_per_step: float
     """Env stepping and acting during training, per env step."""
     update_s_per_step: dict[str, float]
-    """Learner (+ S2C) update per env step: 'base' and 'srpl' (any algorithm), and where measured per algorithm,
-    '<algo>' and '<algo>+srpl' (the update's expected passes included: `expected_update_passes`)."""
+    """Learner update per env step: 'base' and 'srpl' (any algorithm), and where measured per algorithm,
+    '<algo>' and '<algo>+srpl' (the update's expected passes included: `expected_update_passes`). The S2C's
+    own training is priced per epoch (`s2c_s_per_epoch`), not here."""
     eval_s_per_step: float
     """Env step with a deterministic policy, per step."""
     episode_steps: float
@@ -58,15 +60,20 @@ class Throughput:
     train_start_s: float = 0.0
     """Fixed cost of a training cell beyond `cell_start_s`: its first epoch's cold scenario loads, the
     workers' start, checkpoints (0: none measured)."""
+    s2c_s_per_epoch: float = 0.0
+    """An SRPL agent's S2C training per learner epoch: a fixed number of minibatches (`S2CConfig.updates_per_epoch`)
+    whatever the epoch's size, so it is priced per epoch, not per step."""
 
     def update_s(self, algo: str | None, srpl: bool) -> float:
         key = "srpl" if srpl else "base"
         return self.update_s_per_step.get(f"{algo}+{key}" if srpl else str(algo), self.update_s_per_step[key])
 
     def train_s(self, total_steps: int, srpl: bool, num_workers: int, algo: str | None = None,
-                update_factor: float = 1.0) -> float:
-        """`update_factor`: the run's mean update passes over the calibrated mean (`late_update_factor`)."""
-        return (self.cell_start_s + self.train_start_s
+                update_factor: float = 1.0, epochs: int = 0) -> float:
+        """Wall time of a run alone on `num_workers` cores: collection spreads over the workers, the update
+        and the S2C do not. `update_factor`: the run's mean update passes over the calibrated mean
+        (`late_update_factor`); `epochs`: learner epochs, each paying `s2c_s_per_epoch` when `srpl`."""
+        return (self.cell_start_s + self.train_start_s + (epochs * self.s2c_s_per_epoch if srpl else 0.0)
                 + total_steps * (self.collect_s_per_step / max(1, num_workers)
                                  + self.update_s(algo, srpl) * update_factor))
 
@@ -80,15 +87,29 @@ def cell_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput, data_jobs: int = 
         scenarios = int(p["train_count"]) + int(p["val_count"])
         return tp.cell_start_s + scenarios * tp.convert_s_per_scenario / min(max(1, data_jobs), cap)
     if cell.kind == "train":
-        factor = late_update_factor(str(p["algo"]), p.get("overrides") or {}, int(p["steps_per_epoch"]),
-                                    int(p["total_steps"]))
         return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), min(int(p["num_workers"]), cap), p.get("algo"),
-                          factor)
+                          *_train_factor_epochs(p))
     if cell.kind == "eval":
         return tp.cell_start_s + int(p["count"]) * tp.episode_steps * tp.eval_s_per_step
     if cell.kind == "obs":
         return tp.cell_start_s + spec.dataset(p["dataset"]).val_count * tp.episode_steps * tp.eval_s_per_step
     return tp.cell_start_s  # stab: forward passes only
+
+
+def _train_factor_epochs(p: Mapping[str, Any]) -> tuple[float, int]:
+    """A training cell's (`late_update_factor`, learner epochs): what `Throughput.train_s` needs beyond steps."""
+    steps, epoch = int(p["total_steps"]), int(p["steps_per_epoch"])
+    return (late_update_factor(str(p["algo"]), p.get("overrides") or {}, epoch, steps),
+            max(1, math.ceil(steps / max(1, epoch))))
+
+
+def cell_cpu_seconds(cell: Cell, spec: MatrixSpec, tp: Throughput) -> float:
+    """CPU time of one cell (core-seconds): what it costs when it shares cores with other cells. A training
+    run's collection is the same work on one worker or four; a data cell's conversions the same on any jobs."""
+    if cell.kind == "train":
+        p = cell.params
+        return tp.train_s(int(p["total_steps"]), bool(p["srpl"]), 1, p.get("algo"), *_train_factor_epochs(p))
+    return cell_seconds(cell, spec, tp, 1)
 
 
 def cell_work(cell: Cell, spec: MatrixSpec) -> tuple[int, int]:
@@ -110,22 +131,51 @@ def cell_cpus(cell: Cell, data_jobs: int = 1) -> int:
     return max(1, int(data_jobs)) if cell.kind == "data" else 1
 
 
-def simulate_wall(cells: Sequence[Cell], seconds: Mapping[str, float], cpus: int, data_jobs: int = 1) -> float:
-    """Wall time of the runner's greedy schedule on `cpus` CPUs."""
-    need = {c.cell_id: min(cpus, cell_cpus(c, data_jobs)) for c in cells}
-    pending, done, running = list(cells), set(), []
-    free, now = cpus, 0.0
-    while pending or running:
+def simulate_wall(cells: Sequence[Cell], seconds: Mapping[str, float], cpus: int, data_jobs: int = 1,
+                  slots: int | None = None, cpu_seconds: Mapping[str, float] | None = None) -> float:
+    """Wall time of the runner's greedy schedule on `cpus` CPUs.
+
+    Without `slots` (Ray): a cell starts when its CPUs are free and takes `seconds`. With `slots` (the local
+    backend): up to `slots` cells run at once whatever their CPUs, sharing the cores: a cell alone would keep
+    `cpu_seconds / seconds` cores busy (a training run's serial update leaves its workers' cores idle, which a
+    neighbour fills), and when the running cells want more than `cpus` each slows by the same factor."""
+    if slots is None:
+        need = {c.cell_id: min(cpus, cell_cpus(c, data_jobs)) for c in cells}
+        pending, done, running = list(cells), set(), []
+        free, now = cpus, 0.0
+        while pending or running:
+            for c in list(pending):
+                if need[c.cell_id] <= free and all(d in done for d in c.deps):
+                    pending.remove(c)
+                    free -= need[c.cell_id]
+                    heapq.heappush(running, (now + seconds[c.cell_id], c.cell_id))
+            if not running:
+                break
+            now, cid = heapq.heappop(running)
+            done.add(cid)
+            free += need[cid]
+        return now
+    work = cpu_seconds or seconds
+    busy = {c.cell_id: max(1e-9, work[c.cell_id]) / max(1e-9, seconds[c.cell_id]) for c in cells}
+    pending, done, left = list(cells), set(), {}  # left: each running cell's remaining fraction of its work
+    now = 0.0
+    while pending or left:
         for c in list(pending):
-            if need[c.cell_id] <= free and all(d in done for d in c.deps):
+            if len(left) < slots and all(d in done for d in c.deps):
                 pending.remove(c)
-                free -= need[c.cell_id]
-                heapq.heappush(running, (now + seconds[c.cell_id], c.cell_id))
-        if not running:
+                left[c.cell_id] = 1.0
+        if not left:
             break
-        now, cid = heapq.heappop(running)
-        done.add(cid)
-        free += need[cid]
+        slow = max(1.0, sum(busy[cid] for cid in left) / cpus)
+        rate = {cid: 1.0 / (max(1e-9, seconds[cid]) * slow) for cid in left}  # fraction per second
+        first = min(left, key=lambda cid: left[cid] / rate[cid])
+        dt = left[first] / rate[first]
+        now += dt
+        for cid in list(left):
+            left[cid] -= dt * rate[cid]
+            if cid == first or left[cid] <= 1e-12:
+                del left[cid]
+                done.add(cid)
     return now
 
 
@@ -219,9 +269,9 @@ def _update_s_per_step(algo: str, spec: MatrixSpec, obs_dim: int, act_dim: int, 
 
 
 def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
-                     srpl: bool) -> tuple[float, float, int, float, float, int]:
-    """(collect s/step, update s/step, checkpoint bytes, episode length, start s, obs_dim) of a 3-epoch run:
-    the last epoch timed; start = the run's wall time beyond its epochs' steady cost."""
+                     srpl: bool) -> tuple[float, float, int, float, float, int, float]:
+    """(collect s/step, update s/step, checkpoint bytes, episode length, start s, obs_dim, S2C s/epoch) of a
+    3-epoch run: the last epoch timed; start = the run's wall time beyond its epochs' steady cost."""
     from srpl_sumo.algos import TrainConfig, train
     from srpl_sumo.algos.core.trainer import load_checkpoint
 
@@ -240,8 +290,8 @@ def _calibrate_train(spec: MatrixSpec, files: list[str], cache: Path, tmp: Path,
     size = (run / "checkpoints" / "last.pt").stat().st_size + (run / "final.pt").stat().st_size
     epoch_s = t["time/collect_s"] + t["time/s2c_s"] + t["time/update_s"]
     obs_dim = int(load_checkpoint(run / "final.pt")["obs_dim"])
-    return (t["time/collect_s"] / steps, (t["time/s2c_s"] + t["time/update_s"]) / steps, size,
-            0.0 if math.isnan(length) else length, max(0.0, wall - 3 * epoch_s), obs_dim)
+    return (t["time/collect_s"] / steps, t["time/update_s"] / steps, size,
+            0.0 if math.isnan(length) else length, max(0.0, wall - 3 * epoch_s), obs_dim, t["time/s2c_s"])
 
 
 def _real_sample(spec: MatrixSpec) -> list[str]:
@@ -293,12 +343,12 @@ def calibrate(spec: MatrixSpec) -> Throughput:
         measured = {v: _calibrate_train(spec, files, cache, tmp, v) for v in sorted(set(spec.srpl))}
         base = measured.get(False, measured.get(True))
         srpl = measured.get(True, base)
-        s2c_s = max(0.0, srpl[1] - base[1])  # what SRPL adds per step (S2C training and forward passes)
+        wider = max(0.0, srpl[1] - base[1])  # what SRPL's wider input adds to the learner's update, per step
         samples = min(spec.steps_per_epoch, 4096)
         update = {"base": base[1], "srpl": srpl[1]}
         for algo in spec.algos:
             u = _update_s_per_step(algo, spec, base[5], 2, samples)
-            update[algo], update[f"{algo}+srpl"] = u, u + s2c_s
+            update[algo], update[f"{algo}+srpl"] = u, u + wider
         return Throughput(
             collect_s_per_step=min(m[0] for m in measured.values()),
             update_s_per_step=update, eval_s_per_step=eval_s_per_step,
@@ -308,7 +358,8 @@ def calibrate(spec: MatrixSpec) -> Throughput:
             scenario_bytes=sum(Path(f).stat().st_size for f in files) // len(files),
             source=f"calibration {time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC, {os.cpu_count()} cores",
             agent_episode_steps=float(np.mean([m[3] for m in measured.values()])),
-            train_start_s=float(np.mean([m[4] for m in measured.values()])))
+            train_start_s=float(np.mean([m[4] for m in measured.values()])),
+            s2c_s_per_epoch=srpl[6] if True in measured else 0.0)
 
 
 def _calibration_key(spec: MatrixSpec) -> str:
@@ -316,7 +367,7 @@ def _calibration_key(spec: MatrixSpec) -> str:
     overrides = {k: v for k, v in spec.train_overrides.items() if k != "cost_limit"}
     return json.dumps({"algos": list(spec.algos), "hidden": list(spec.hidden_sizes), "traffic": spec.traffic,
                        "rules": spec.rules, "overrides": overrides,
-                       "epoch": spec.steps_per_epoch, "model": 2,
+                       "epoch": spec.steps_per_epoch, "model": 3,
                        **({} if spec.task == "paper" else {"task": spec.task}),
                        **({"scenes": spec.datasets[0].source} if spec.datasets[0].split == "scene" else {})},
                       sort_keys=True)
@@ -353,6 +404,7 @@ class Plan:
     env_steps_train: int
     eval_episodes: int
     local_cpus: int
+    local_slots: int
     local_wall_s: float
     cluster_cpus: int | None
     cluster_wall_s: float | None
@@ -363,22 +415,26 @@ class Plan:
 
 
 def make_plan(spec: MatrixSpec, tp: Throughput, local_cpus: int | None = None,
-              cluster_cpus: int | None = None, data_jobs: int = 1) -> Plan:
+              cluster_cpus: int | None = None, data_jobs: int = 1, local_slots: int | None = None) -> Plan:
+    """`local_cpus`: this machine's cores (default: all); `local_slots`: cells the local backend runs at once
+    (`--workers`; default: one per core, as the runner does)."""
     cells = matrix_cells(spec)
 
-    def wall(cpus: int) -> float:
-        return simulate_wall(cells, {c.cell_id: cell_seconds(c, spec, tp, data_jobs, cpus) for c in cells}, cpus,
-                             data_jobs)
+    def wall(cpus: int, slots: int | None = None) -> float:
+        seconds = {c.cell_id: cell_seconds(c, spec, tp, data_jobs, cpus) for c in cells}
+        work = {c.cell_id: cell_cpu_seconds(c, spec, tp) for c in cells} if slots else None
+        return simulate_wall(cells, seconds, cpus, data_jobs, slots=slots, cpu_seconds=work)
 
     by_kind: dict[str, int] = {}
     for c in cells:
         by_kind[c.kind] = by_kind.get(c.kind, 0) + 1
     work = [cell_work(c, spec) for c in cells]
     local = local_cpus or os.cpu_count() or 1
+    slots = local_slots or local
     trains = [c for c in cells if c.kind == "train"]
     scenarios = sum(d.train_count + d.val_count for d in spec.datasets)
     return Plan(cells=by_kind, env_steps_train=sum(w[0] for w in work), eval_episodes=sum(w[1] for w in work),
-                local_cpus=local, local_wall_s=wall(local), cluster_cpus=cluster_cpus,
+                local_cpus=local, local_slots=slots, local_wall_s=wall(local, slots), cluster_cpus=cluster_cpus,
                 cluster_wall_s=wall(cluster_cpus) if cluster_cpus else None,
                 checkpoint_bytes=sum(tp.checkpoint_bytes["srpl" if c.params["srpl"] else "base"] for c in trains),
                 net_bytes_per_node=scenarios * tp.net_bytes_per_scenario,
@@ -422,12 +478,14 @@ def format_plan(spec: MatrixSpec, plan: Plan) -> str:
                  + f"); evaluation "
                  f"{1 / tp.eval_s_per_step:,.0f} steps/s; conversion "
                  f"{tp.convert_s_per_scenario:.2f} s per scenario; {tp.cell_start_s:.1f} s per cell start, "
-                 f"{tp.train_start_s:.1f} s more per training cell")
+                 f"{tp.train_start_s:.1f} s more per training cell"
+                 + (f"; S2C training {tp.s2c_s_per_epoch:.1f} s per epoch" if True in spec.srpl else ""))
     late = {a: late_update_factor(a, spec.train_overrides, spec.steps_per_epoch, spec.total_steps) for a in spec.algos}
     if any(v > 1.0 for v in late.values()):
         lines.append("late epochs (the actor's rate decays, KL early stopping fires later): update cost x "
                      + ", ".join(f"{a} {v:.2f}" for a, v in late.items() if v > 1.0) + " over the calibrated mean")
-    lines.append(f"estimated wall time, local backend ({plan.local_cpus} cores): {_duration(plan.local_wall_s)}")
+    lines.append(f"estimated wall time, local backend ({plan.local_cpus} cores, {plan.local_slots} cells at a time): "
+                 f"{_duration(plan.local_wall_s)}")
     if plan.cluster_wall_s is not None:
         lines.append(f"estimated wall time, Ray cluster of {plan.cluster_cpus} CPUs: "
                      f"{_duration(plan.cluster_wall_s)}")

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from srpl_sumo.harness import PRESETS, Cell
-from srpl_sumo.harness.plan import Throughput, make_plan, simulate_wall
+from srpl_sumo.harness import PRESETS, Cell, matrix_cells
+from srpl_sumo.harness.plan import Throughput, cell_cpu_seconds, cell_seconds, make_plan, simulate_wall
 from srpl_sumo.harness.progress import MatrixProgress, training_steps_done
 from srpl_sumo.utils.io import atomic_write_text
 
@@ -33,6 +33,34 @@ def test_schedule_follows_dependencies_and_cpus():
     assert simulate_wall(cells, secs, 3) == pytest.approx(1 + 10 + 1)
 
 
+def test_local_schedule_starts_a_cell_per_slot_and_shares_the_cores():
+    """The local backend runs `--workers` cells at once whatever their CPUs (the runner's rule), so two-worker
+    runs on 2 cores go side by side and each fills the cores the other's serial update leaves idle."""
+    cells = [Cell("t1", "train", {"num_workers": 2}), Cell("t2", "train", {"num_workers": 2})]
+    secs = {"t1": 10.0, "t2": 10.0}
+    busy = {"t1": 15.0, "t2": 15.0}  # alone, each keeps 1.5 cores busy (collection on 2, the update on 1)
+    assert simulate_wall(cells, secs, 2) == pytest.approx(20.0)  # Ray: one at a time
+    assert simulate_wall(cells, secs, 2, slots=2, cpu_seconds=busy) == pytest.approx(15.0)  # 30 core-s on 2
+    assert simulate_wall(cells, secs, 4, slots=2, cpu_seconds=busy) == pytest.approx(10.0)  # cores to spare
+    assert simulate_wall(cells, secs, 2, slots=1, cpu_seconds=busy) == pytest.approx(20.0)  # --workers 1
+    # a short cell leaves: the long one speeds up for the rest of its work
+    cells = [Cell("a", "train"), Cell("b", "train")]
+    got = simulate_wall(cells, {"a": 2.0, "b": 10.0}, 1, slots=2)
+    assert got == pytest.approx(12.0)  # 1 core: a and b at half speed until a's 2 s done at 4 s, then b alone
+
+
+def test_s2c_training_is_priced_per_epoch_not_per_step():
+    """The S2C makes `updates_per_epoch` minibatch steps per learner epoch whatever the epoch's size."""
+    tp = Throughput(**{**asdict(TP), "s2c_s_per_epoch": 1.0})
+    big_epochs = tp.train_s(1_200_000, True, 2, epochs=60)
+    small_epochs = tp.train_s(1_200_000, True, 2, epochs=600)
+    assert small_epochs - big_epochs == pytest.approx(540.0)
+    assert tp.train_s(1_200_000, False, 2, epochs=60) == TP.train_s(1_200_000, False, 2)  # a baseline pays none
+    cell = Cell("t", "train", {"algo": "cpo", "srpl": True, "total_steps": 40_000, "steps_per_epoch": 20_000,
+                               "num_workers": 1})
+    assert cell_seconds(cell, PRESETS["smoke"], tp) == pytest.approx(TP.train_s(40_000, True, 1) + 2.0)
+
+
 def test_paper_plan_counts_the_study():
     spec = PRESETS["paper"]
     plan = make_plan(spec, TP, local_cpus=2, cluster_cpus=64)
@@ -43,10 +71,16 @@ def test_paper_plan_counts_the_study():
     assert plan.eval_episodes == 2 * 1000 + 80 * 2 * 1000 + 40 * 6 * 500 + 1000
     assert plan.checkpoint_bytes == 40 * 1_000_000 + 40 * 3_000_000
     assert plan.net_bytes_per_node == 12_000 * 50_000
-    # 64 CPUs: 16 four-CPU training runs at a time, 5 waves after the data cells; 2 cores: one run at a time
+    # 64 CPUs: 16 four-CPU training runs at a time, 5 waves after the data cells
     one_run, data = TP.train_s(3_840_000, True, 4), 2.0 + 6000 * 1.0
     assert 5 * TP.train_s(3_840_000, False, 4) + data < plan.cluster_wall_s < 6 * one_run + data
-    assert plan.local_wall_s > 80 * TP.train_s(3_840_000, False, 2) > 10 * plan.cluster_wall_s
+    # 2 cores, 2 cells at a time: the cores are never idle while training runs wait, so the whole run takes its
+    # CPU time over 2 (the two data cells and the last evaluations leave a core idle at times)
+    cells = matrix_cells(spec)
+    cpu = sum(cell_cpu_seconds(c, spec, TP) for c in cells)
+    assert plan.local_slots == 2 and cpu / 2 <= plan.local_wall_s < cpu / 2 + data
+    assert plan.local_wall_s < 80 * TP.train_s(3_840_000, False, 2)  # less than one run at a time
+    assert plan.local_wall_s > 10 * plan.cluster_wall_s
     # conversion jobs shorten the data cells
     faster = make_plan(spec, TP, local_cpus=2, cluster_cpus=64, data_jobs=8)
     assert faster.cluster_wall_s < plan.cluster_wall_s - 0.8 * (data - data / 8)
@@ -77,8 +111,6 @@ def test_plan_command_prints_and_runs_nothing(tmp_path, monkeypatch, capsys):
 
 def test_progress_counts_steps_of_running_training_and_finished_evaluations(tmp_path):
     spec = PRESETS["smoke"]
-    from srpl_sumo.harness import matrix_cells
-
     cells = matrix_cells(spec)
     train = next(c for c in cells if c.kind == "train")
     ev = next(c for c in cells if c.kind == "eval")
@@ -97,8 +129,6 @@ def test_progress_counts_steps_of_running_training_and_finished_evaluations(tmp_
 
 def test_a_resumed_training_cell_does_not_count_its_earlier_epochs_as_this_runs_rate(tmp_path):
     spec = PRESETS["smoke"]
-    from srpl_sumo.harness import matrix_cells
-
     cells = matrix_cells(spec)
     train = next(c for c in cells if c.kind == "train")
     csv = tmp_path / "cells" / train.cell_id / "run" / "progress.csv"
