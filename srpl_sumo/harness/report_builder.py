@@ -18,17 +18,16 @@ import numpy as np
 import pandas as pd
 
 from srpl_sumo.evaluation.analysis import StabilisationResult, robustness_summary, stabilisation_comparison
-from srpl_sumo.evaluation.stats import paired_wilcoxon
-from srpl_sumo.evaluation.summary import per_scenario_means, summarise_episodes
+from srpl_sumo.evaluation.summary import summarise_episodes
 from srpl_sumo.harness import ids
 from srpl_sumo.harness.cells import cell_dir, is_done, matrix_cells, read_done
 from srpl_sumo.harness.spec import MatrixSpec
 from srpl_sumo.report.index import write_index
 from srpl_sumo.report.plots import plot_action_scatter, plot_robustness, plot_training_curves, read_training_curve
 from srpl_sumo.report.tables import (
-    TESTED_METRICS,
     TableBlock,
     agent_label,
+    srpl_vs_baseline_tests,
     write_dataset_table,
     write_frame_table,
     write_table_i,
@@ -86,22 +85,6 @@ class _Run:
                     yield algo, srpl, seed, cid
 
 
-def _wilcoxon_tests(frames: Mapping[tuple[str, bool], pd.DataFrame], algos) -> dict:
-    """SRPL vs baseline per algorithm and metric, paired by scenario."""
-    tests = {}
-    for algo in algos:
-        base, srpl_df = frames.get((algo, False)), frames.get((algo, True))
-        if base is None or srpl_df is None:
-            continue
-        for metric in TESTED_METRICS:
-            x = per_scenario_means(srpl_df, metric)
-            y = per_scenario_means(base, metric)
-            common = x.index.intersection(y.index)
-            if len(common):
-                tests[(algo, metric)] = paired_wilcoxon(x.loc[common].to_numpy(), y.loc[common].to_numpy())
-    return tests
-
-
 def _block(run: _Run, train_ds: str, eval_ds: str, title: str, all_episodes: list[pd.DataFrame]) -> TableBlock:
     """One block of Table I/II: agents trained on `train_ds`, evaluated on `eval_ds` (and the Expert there)."""
     n_val = run.spec.dataset(eval_ds).val_count
@@ -119,7 +102,7 @@ def _block(run: _Run, train_ds: str, eval_ds: str, title: str, all_episodes: lis
             all_episodes.append(df.assign(agent=agent_label(algo, srpl), algo=algo, srpl=srpl,
                                           train_dataset=train_ds, eval_dataset=eval_ds, sigma=0.0))
     return TableBlock(title, summarise_episodes(expert) if expert is not None else None,
-                      {k: summarise_episodes(v) for k, v in frames.items()}, _wilcoxon_tests(frames, run.spec.algos))
+                      {k: summarise_episodes(v) for k, v in frames.items()}, srpl_vs_baseline_tests(frames, run.spec.algos))
 
 
 def _main_tables(run: _Run, written: dict[str, Any]) -> list[pd.DataFrame]:

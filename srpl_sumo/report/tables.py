@@ -16,8 +16,8 @@ from pathlib import Path
 import pandas as pd
 
 from srpl_sumo.algos.registry import ALGORITHMS, CONSTRAINED
-from srpl_sumo.evaluation.stats import WILCOXON_METHOD, WilcoxonResult
-from srpl_sumo.evaluation.summary import HIGHER_IS_BETTER, METRICS
+from srpl_sumo.evaluation.stats import WILCOXON_METHOD, WilcoxonResult, paired_wilcoxon
+from srpl_sumo.evaluation.summary import HIGHER_IS_BETTER, METRICS, per_scenario_means
 from srpl_sumo.utils.io import atomic_write_text
 
 ALGO_LABELS = {name: ALGORITHMS[name].label for name in CONSTRAINED}
@@ -230,6 +230,24 @@ def wilcoxon_frame(blocks: Sequence[TableBlock], algos: Sequence[str], table: st
     return pd.DataFrame(rows, columns=["table", "block", "algo", "metric", "baseline_mean", "srpl_mean", "n",
                                        "n_nonzero", "w_plus", "w_minus", "z", "p_value", "r", "cohen",
                                        "significant", "all_zero"])
+
+
+def srpl_vs_baseline_tests(frames: Mapping[tuple[str, bool], pd.DataFrame],
+                           algos: Sequence[str]) -> dict[tuple[str, str], WilcoxonResult]:
+    """`TableBlock.wilcoxon` from episodes: SRPL vs baseline per algorithm and tested metric, paired by scenario
+    (scenario means over seeds)."""
+    tests = {}
+    for algo in algos:
+        base, srpl_df = frames.get((algo, False)), frames.get((algo, True))
+        if base is None or srpl_df is None:
+            continue
+        for metric in TESTED_METRICS:
+            x = per_scenario_means(srpl_df, metric)
+            y = per_scenario_means(base, metric)
+            common = x.index.intersection(y.index)
+            if len(common):
+                tests[(algo, metric)] = paired_wilcoxon(x.loc[common].to_numpy(), y.loc[common].to_numpy())
+    return tests
 
 
 def _num(v: float, fmt: str) -> str:
