@@ -75,11 +75,12 @@ def test_cluster_without_shared_storage_survives_node_and_driver_kills(reference
         proc.wait()
         index = out / "index.md"  # a report of the groups finished before the kill, if any, says it is partial
         assert not index.exists() or "**partial:" in index.read_text(encoding="utf-8")
-        assert not (cell_dir(out, "stab-womd-ppo_lag-srpl-s0") / "done.json").exists()
+        left = {c.cell_id for c in matrix_cells(SPEC) if not (cell_dir(out, c.cell_id) / "done.json").exists()}
+        assert left, "the driver finished the whole matrix before it was killed"  # which cells: the machine's pace
         res = run_matrix(SPEC, out, RayBackend(cluster.address, scratch_root=str(scratch), sync_s=0.2),
                          cache_root=CACHE, progress=False)
         assert res.ok, res.failed
-        assert res.skipped, "the restarted driver redid everything"
+        assert set(res.ran) == left, "the restarted driver must run exactly the cells the killed one left"
         assert smoke_tables(out) == smoke_tables(reference)
         for cid, timing in in_progress.items():  # resumed from the driver's checkpoint, not from scratch
             after = (cell_dir(out, cid) / "run" / "timing.csv").read_text(encoding="utf-8")
