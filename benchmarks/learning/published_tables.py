@@ -37,6 +37,7 @@ from srpl_sumo.report.tables import (
     write_wilcoxon_report,
 )
 from srpl_sumo.utils.io import atomic_write_text
+from srpl_sumo.utils.provenance import scenario_set_hash
 
 
 def _dataset(text: str) -> tuple[str, str]:
@@ -55,6 +56,23 @@ def _policies(folder: Path, train_name: str) -> dict[tuple[str, bool, int], Path
         cfg = load_policy(path).config or {}
         found[(str(cfg["algo"]), bool(cfg.get("srpl")), int(cfg.get("seed", 0)))] = path
     return found
+
+
+def _check_training_set(policies: dict[tuple[str, bool, int], Path], train: tuple[str, ...]) -> None:
+    """Say whether each file's recorded training set is the redrawn split's training side (a file records it from
+    this project's export on; the data cell may also have screened out unroutable training scenes, which changes
+    the hash without touching validation)."""
+    side = scenario_set_hash([Path(f) for f in train]) if train else None
+    for path in policies.values():
+        recorded = load_policy(path).train_scenario_set_hash
+        if recorded is None:
+            print(f"  {path.name}: train_scenario_set_hash: not recorded (exported before it was); the split is "
+                  "redrawn from its settings only")
+        elif recorded != side:
+            print(f"{path}: train_scenario_set_hash: trained on set {recorded[:12]}, the split's training side is "
+                  f"{str(side)[:12]}: another split, other files, or training scenes screened out", file=sys.stderr)
+        else:
+            print(f"  {path.name}: trained on the split's training side ({recorded[:12]})")
 
 
 def _episodes(out: Path, name: str, policy: object, scenarios: list[str], config, traffic: str,
@@ -109,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
         split = scene_split(source, fraction, args.split_seed, cache=Path("sumo_nets") / "scene_keys.json")
         val = [str(f) for f in split.val]
         print(f"{name}: {split.summary()}", flush=True)
+        if name == train_name:
+            _check_training_set(policies, split.train)
         expert = _episodes(args.out, f"expert-on-{name}", "expert", val, config, traffic, args.seed)
         frames = {}
         for (algo, srpl, seed), path in sorted(policies.items()):

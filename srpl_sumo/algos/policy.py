@@ -12,7 +12,10 @@ with `torch.load(..., weights_only=True)`:
 - `augmenter`: for SRPL agents the S2C's state without its training buffers and optimiser moments (None without);
 - `task`, `observation_layout` (`DrivingConfig.observation_layout`, e.g. `paper:156`), `env`: the task profile,
   the observation layout and the env settings (rules, traffic) the policy was trained under. An env whose layout
-  differs refuses it (`check_layout`).
+  differs refuses it (`check_layout`);
+- `train_scenario_set_hash`: `utils.provenance.scenario_set_hash` of the scenario files it trained on (content,
+  order-free; None for synthetic or toy envs and in files exported before it was recorded), so a table built from
+  the file can check that its validation scenes were not among them.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import torch
 from .core.networks import GaussianActor
 from .core.normalize import IdentityNormalizer, RunningNormalizer
 from .core.rollout import Augmenter, policy_input
-from .core.trainer import load_checkpoint
+from .core.trainer import load_checkpoint, scenario_hash
 
 POLICY_FORMAT = "srpl-sumo-policy/1"
 """The `format` entry of a published policy file."""
@@ -44,7 +47,7 @@ class Policy:
     def __init__(self, actor: GaussianActor, normalizer: RunningNormalizer, augmenter: Augmenter | None,
                  act_low: np.ndarray, act_high: np.ndarray, config: dict[str, Any], device: str = "cpu",
                  seed: int = 0, task: str | None = None, observation_layout: str | None = None,
-                 env: Mapping[str, Any] | None = None) -> None:
+                 env: Mapping[str, Any] | None = None, train_scenario_set_hash: str | None = None) -> None:
         self.actor = actor.eval()
         self.normalizer = normalizer
         self.augmenter = augmenter
@@ -56,6 +59,7 @@ class Policy:
         self.task = task
         self.observation_layout = observation_layout
         self.env = {k: v for k, v in (env or {}).items() if k in ENV_KEYS}
+        self.train_scenario_set_hash = train_scenario_set_hash
         self._rng = np.random.default_rng(seed)
 
     @property
@@ -154,7 +158,8 @@ def _from_state(state: dict, path: Path, augmenter: Augmenter | None, device: st
         except ImportError:  # a venv without libsumo (MetaDrive's): `Policy.act` still checks the input size
             task, layout = env.get("task") or "paper", None
     return Policy(actor.to(device), normalizer, augmenter, np.asarray(state["act_low"]), np.asarray(state["act_high"]),
-                  dict(cfg), device=device, seed=seed, task=task, observation_layout=layout, env=env)
+                  dict(cfg), device=device, seed=seed, task=task, observation_layout=layout, env=env,
+                  train_scenario_set_hash=state.get("train_scenario_set_hash") if published else None)
 
 
 def load_policy(checkpoint: str | os.PathLike, augmenter: Augmenter | None = None, device: str = "cpu",
@@ -210,6 +215,7 @@ def policy_state(policy: Policy, env_steps: int = 0, env: Mapping[str, Any] | No
         "task": policy.task, "observation_layout": policy.observation_layout,
         "env": _jsonable({k: v for k, v in (env if env is not None else policy.env).items() if k in ENV_KEYS}),
         "train_config": _jsonable({k: v for k, v in cfg.items() if k != "env_kwargs"}),
+        "train_scenario_set_hash": policy.train_scenario_set_hash,
     }
 
 
@@ -230,4 +236,9 @@ def export_policy(checkpoint: str | os.PathLike, path: str | os.PathLike) -> Pat
     src = Path(checkpoint)
     final = src / "final.pt" if src.is_dir() else src
     state = load_checkpoint(final)
-    return save_policy(load_policy(final), path, env_steps=int(state.get("env_steps", 0)))
+    policy = load_policy(final)
+    try:  # the training files are where the run read them (on a cluster node: its scratch copy)
+        policy.train_scenario_set_hash = scenario_hash(dict((state.get("config") or {}).get("env_kwargs") or {}))
+    except (OSError, TypeError):
+        policy.train_scenario_set_hash = None
+    return save_policy(policy, path, env_steps=int(state.get("env_steps", 0)))

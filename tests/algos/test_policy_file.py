@@ -39,6 +39,7 @@ def _policy(srpl: bool, obs_dim: int, layout: str, task: str = "paper") -> Polic
 @pytest.mark.parametrize("srpl", [False, True])
 def test_policy_file_round_trip_gives_the_same_actions(tmp_path, srpl):
     policy = _policy(srpl, PAPER.obs_dim, PAPER.observation_layout)
+    policy.train_scenario_set_hash = "ab" * 32
     path = save_policy(policy, tmp_path / "p.pt", env_steps=1234)
     state = torch.load(path, weights_only=True)
     assert state["format"] == POLICY_FORMAT and state["env_steps"] == 1234
@@ -48,7 +49,7 @@ def test_policy_file_round_trip_gives_the_same_actions(tmp_path, srpl):
     np.testing.assert_array_equal(back.act(obs), policy.act(obs))
     assert back.observation_layout == PAPER.observation_layout and back.task == "paper"
     assert back.env == {"task": "paper", "rules": "metadrive", "traffic": "replay"}
-    assert back.label == ("S-PPOLag" if srpl else "PPOLag")
+    assert back.label == ("S-PPOLag" if srpl else "PPOLag") and back.train_scenario_set_hash == "ab" * 32
     assert path.stat().st_size < 4 * 2**20
 
 

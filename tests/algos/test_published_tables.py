@@ -56,3 +56,22 @@ def test_a_folder_without_policies_is_refused_in_one_line(tmp_path, capsys):
     assert published_tables.main(["--policies", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(tmp_path) in err and "--policies" in err
+
+
+def test_each_files_training_set_is_checked_against_the_redrawn_split(shared_scenarios, tmp_path, capsys):
+    """A file that records the split's training side is confirmed; one trained on another set is named, in one line
+    on stderr, with the field; one exported before the field existed says so."""
+    from srpl_sumo.utils.provenance import scenario_set_hash
+
+    train = tuple(sorted(str(f) for f in (shared_scenarios / "womd_scenarionet").iterdir() if f.is_file()))
+    files = {}
+    for seed, recorded in enumerate((scenario_set_hash([Path(f) for f in train]),
+                                     scenario_set_hash([Path(train[0])]), None)):
+        policy = _policy(False, PAPER.obs_dim, PAPER.observation_layout)
+        policy.train_scenario_set_hash = recorded
+        files[("ppo_lag", False, seed)] = save_policy(policy, tmp_path / f"womd-ppo_lag-base-s{seed}.pt")
+    published_tables._check_training_set(files, train)
+    out, err = capsys.readouterr()
+    assert "womd-ppo_lag-base-s0.pt: trained on the split's training side" in out
+    assert "womd-ppo_lag-base-s2.pt: train_scenario_set_hash: not recorded" in out
+    assert err.count("\n") == 1 and "womd-ppo_lag-base-s1.pt: train_scenario_set_hash:" in err

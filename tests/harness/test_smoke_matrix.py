@@ -62,6 +62,9 @@ def test_smoke_report_is_complete(reference):
     assert [p.stem for p in published] == sorted(f"{d.key}-ppo_lag-{v}-s0" for d in SPEC.datasets
                                                  for v in ("base", "srpl"))
     assert all(load_policy(p).observation_layout.startswith("paper:") for p in published)
+    for p in published:  # each file names the set it trained on: its dataset's training side, by content
+        split = json.loads((cell_dir(reference, f"data-{p.stem.split('-')[0]}") / "split.json").read_text())
+        assert load_policy(p).train_scenario_set_hash == split["train_hash"] != split["val_hash"], p.name
     assert "published policies" in index
     episodes = pd.read_csv(reference / "tables" / "episodes.csv")
     # per eval set: the Expert + 4 agents (2 trained in-distribution, 2 cross-dataset), 2 scenarios each
