@@ -1,6 +1,7 @@
 """Table I and II from a run's published policies alone: the split redrawn, every policy file driven again.
 
-    python benchmarks/learning/published_tables.py --policies reports/real_2core/policies --out runs/published/real_2core
+    python benchmarks/learning/published_tables.py --policies reports/real_2core/policies \
+        --out runs/published/real_2core
 
 Needs nothing from the run but its policy files (`reports/<run>/policies/<dataset>-<algo>-<base|srpl>-s<seed>.pt`):
 the split is drawn again with `scene_split` (the run's function and settings; its hash is printed beside the one
@@ -20,10 +21,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from srpl_sumo.algos import load_policy
+from srpl_sumo.algos import Policy, load_policy
 from srpl_sumo.algos.registry import CONSTRAINED
 from srpl_sumo.env.config import task_config
-from srpl_sumo.evaluation.episodes import evaluate_policy
+from srpl_sumo.evaluation.episodes import evaluate_policy, split_failed_episodes
 from srpl_sumo.evaluation.summary import check_episodes, summarise_episodes
 from srpl_sumo.harness.scene_split import scene_split
 from srpl_sumo.harness.spec import DATASET_TITLES
@@ -47,24 +48,26 @@ def _dataset(text: str) -> tuple[str, str]:
     return name, source
 
 
-def _policies(folder: Path, train_name: str) -> dict[tuple[str, bool, int], Path]:
-    """(algo, srpl, seed) -> policy file, for the files trained on `train_name` (read from the file, not its name)."""
+def _policies(folder: Path, train_name: str) -> dict[tuple[str, bool, int], tuple[Path, Policy]]:
+    """(algo, srpl, seed) -> (file, its policy), for the files trained on `train_name` (read from the file, not
+    its name)."""
     found = {}
     for path in sorted(folder.glob("*.pt")):
         if path.stem.rsplit("-", 3)[0] != train_name:
             continue
-        cfg = load_policy(path).config or {}
-        found[(str(cfg["algo"]), bool(cfg.get("srpl")), int(cfg.get("seed", 0)))] = path
+        policy = load_policy(path)
+        cfg = policy.config or {}
+        found[(str(cfg["algo"]), bool(cfg.get("srpl")), int(cfg.get("seed", 0)))] = (path, policy)
     return found
 
 
-def _check_training_set(policies: dict[tuple[str, bool, int], Path], train: tuple[str, ...]) -> None:
+def _check_training_set(policies: dict[tuple[str, bool, int], tuple[Path, Policy]], train: tuple[str, ...]) -> None:
     """Say whether each file's recorded training set is the redrawn split's training side (a file records it from
     this project's export on; the data cell may also have screened out unroutable training scenes, which changes
     the hash without touching validation)."""
     side = scenario_set_hash([Path(f) for f in train]) if train else None
-    for path in policies.values():
-        recorded = load_policy(path).train_scenario_set_hash
+    for path, policy in policies.values():
+        recorded = policy.train_scenario_set_hash
         if recorded is None:
             print(f"  {path.name}: train_scenario_set_hash: not recorded (exported before it was); the split is "
                   "redrawn from its settings only")
@@ -83,10 +86,9 @@ def _episodes(out: Path, name: str, policy: object, scenarios: list[str], config
         return pd.read_csv(csv)
     start = time.monotonic()
     df = evaluate_policy(policy, scenarios, traffic=traffic, seed=seed, config=config, progress=False)
-    failed = df["reward"].isna()
-    for sid, err in zip(df.loc[failed, "scenario_id"], df.loc[failed, "simulation_error"]):
-        print(f"  {name}: {sid}: {err}", file=sys.stderr)
-    df = df[~failed].reset_index(drop=True)
+    df, failed = split_failed_episodes(df)
+    for line in failed:
+        print(f"  {name}: {line}", file=sys.stderr)
     check_episodes(df, str(csv))
     atomic_write_text(csv, df.to_csv(index=False))
     print(f"  {name}: {len(df)} episodes, SR {df['success'].mean():.2f}, {time.monotonic() - start:.0f} s",
@@ -98,9 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policies", type=Path, default=Path("reports/real_2core/policies"))
     p.add_argument("--train", type=_dataset, default=("womd", "shared:womd"), metavar="NAME=SOURCE",
-                   help="the dataset the policies trained on (default: womd=shared:womd): Table I on its validation side")
+                   help="the dataset the policies trained on (default: womd=shared:womd): Table I on its "
+                        "validation side")
     p.add_argument("--zero-shot", type=_dataset, nargs="*", default=[("nuscenes", "shared:nuscenes")],
-                   metavar="NAME=SOURCE", help="evaluation-only sets, all validation (default: nuscenes=shared:nuscenes)")
+                   metavar="NAME=SOURCE",
+                   help="evaluation-only sets, all validation (default: nuscenes=shared:nuscenes)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="the run's split (default: the real presets' 0.2)")
     p.add_argument("--split-seed", type=int, default=0)
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default: the presets' eval_seed, 0)")
@@ -112,14 +116,14 @@ def main(argv: list[str] | None = None) -> int:
     if not policies:
         print(f"{args.policies}: --policies: no {train_name}-*.pt policy files", file=sys.stderr)
         return 2
-    first = load_policy(next(iter(policies.values())))
+    first = next(iter(policies.values()))[1]
     env = dict(first.env or {})
     config = task_config(first.task or "paper", rules=env.get("rules") or "metadrive")
     traffic = env.get("traffic") or "reactive"
     algos = [a for a in CONSTRAINED if any(k[0] == a for k in policies)]  # the study's column order
     sets = [(train_name, train_source, args.val_fraction)] + [(n, s, 1.0) for n, s in args.zero_shot]
     args.out.mkdir(parents=True, exist_ok=True)
-    print(f"{len(policies)} policies of {train_name} ({', '.join(p.stem for p in policies.values())}); task "
+    print(f"{len(policies)} policies of {train_name} ({', '.join(p.stem for p, _ in policies.values())}); task "
           f"{first.task}, rules {env.get('rules')}, traffic {traffic}")
 
     blocks: dict[str, TableBlock] = {}
@@ -131,14 +135,15 @@ def main(argv: list[str] | None = None) -> int:
             _check_training_set(policies, split.train)
         expert = _episodes(args.out, f"expert-on-{name}", "expert", val, config, traffic, args.seed)
         frames = {}
-        for (algo, srpl, seed), path in sorted(policies.items()):
+        for (algo, srpl, _), (path, policy) in sorted(policies.items()):
             frames.setdefault((algo, srpl), []).append(
-                _episodes(args.out, f"{path.stem}-on-{name}", load_policy(path), val, config, traffic, args.seed))
+                _episodes(args.out, f"{path.stem}-on-{name}", policy, val, config, traffic, args.seed))
         pooled = {k: pd.concat(v, ignore_index=True) for k, v in frames.items()}
         title = DATASET_TITLES.get(name, name)
         if name != train_name:
             title = f"{DATASET_TITLES.get(train_name, train_name)} -> {title}"
-        blocks[name] = TableBlock(title, summarise_episodes(expert), {k: summarise_episodes(v) for k, v in pooled.items()},
+        blocks[name] = TableBlock(title, summarise_episodes(expert),
+                                  {k: summarise_episodes(v) for k, v in pooled.items()},
                                   srpl_vs_baseline_tests(pooled, algos))
         for (algo, srpl), runs in frames.items():
             print(f"  {agent_label(algo, srpl)} on {name}: SR per seed "

@@ -239,6 +239,6 @@ def export_policy(checkpoint: str | os.PathLike, path: str | os.PathLike) -> Pat
     policy = load_policy(final)
     try:  # the training files are where the run read them (on a cluster node: its scratch copy)
         policy.train_scenario_set_hash = scenario_hash(dict((state.get("config") or {}).get("env_kwargs") or {}))
-    except (OSError, TypeError):
+    except OSError:
         policy.train_scenario_set_hash = None
     return save_policy(policy, path, env_steps=int(state.get("env_steps", 0)))

@@ -118,6 +118,16 @@ def _scenario_name(base: Any, index: int) -> str:
     return str(getattr(source, "scenario_id", None) or Path(str(source)).stem)
 
 
+def split_failed_episodes(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """(the episodes that ran, "scenario: error" for each row that did not): a row without a scenario id or a
+    reward is a scenario that failed (`evaluate_policy` keeps it as a row); the tables pair only the others."""
+    broken = df["scenario_id"].isna() | (df["scenario_id"].astype(str) == "") | df["reward"].isna()
+    errors = df["simulation_error"] if "simulation_error" in df else pd.Series("?", index=df.index)
+    failed = [f"{sid}: {err}" for sid, err in zip(df.loc[broken, "scenario_id"].fillna("").astype(str),
+                                                   errors[broken].fillna("").astype(str))]
+    return df[~broken].reset_index(drop=True), failed
+
+
 def failure_message(e: BaseException) -> str:
     """One line: the exception's text (its type for an unexpected kind, whose text alone may not say)."""
     text = " ".join(str(e).split())

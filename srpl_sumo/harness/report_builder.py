@@ -102,7 +102,8 @@ def _block(run: _Run, train_ds: str, eval_ds: str, title: str, all_episodes: lis
             all_episodes.append(df.assign(agent=agent_label(algo, srpl), algo=algo, srpl=srpl,
                                           train_dataset=train_ds, eval_dataset=eval_ds, sigma=0.0))
     return TableBlock(title, summarise_episodes(expert) if expert is not None else None,
-                      {k: summarise_episodes(v) for k, v in frames.items()}, srpl_vs_baseline_tests(frames, run.spec.algos))
+                      {k: summarise_episodes(v) for k, v in frames.items()},
+                      srpl_vs_baseline_tests(frames, run.spec.algos))
 
 
 def _main_tables(run: _Run, written: dict[str, Any]) -> list[pd.DataFrame]:

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from srpl_sumo.harness.cell_store import Cell, _resolve, read_done, read_observations, read_split
 from srpl_sumo.harness.data_cell import cache_root, data_cell
@@ -98,7 +97,7 @@ def _load_agent(run_dir: Path, train_cell_id: str):
 
 
 def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:
-    from srpl_sumo.evaluation.episodes import evaluate_policy
+    from srpl_sumo.evaluation.episodes import evaluate_policy, split_failed_episodes
     from srpl_sumo.evaluation.summary import check_episodes
 
     split = read_split(run_dir, p.dataset)
@@ -111,16 +110,12 @@ def eval_cell(p: EvalParams, run_dir: Path, out: Path, context: Mapping[str, Any
                          video_dir=out / "videos" if n_videos else None, video_episodes=n_videos)
     if "video" in df:  # paths relative to the run directory, as the report reads them
         df["video"] = [f"cells/{out.name}/videos/{v}" if isinstance(v, str) and v else "" for v in df["video"]]
-    broken = df["scenario_id"].isna() | (df["scenario_id"].astype(str) == "") | df["reward"].isna()
-    if broken.all():
-        errors = df.get("simulation_error", pd.Series(["?"])).astype(str)
-        raise RuntimeError(f"{out.name}: no episode could be run (first error: {errors.iloc[0]})")
-    failed = [f"{sid}: {err}" for sid, err in zip(df.loc[broken, "scenario_id"].fillna("").astype(str),
-                                                   df.loc[broken, "simulation_error"].fillna("").astype(str))]
-    df = df[~broken].reset_index(drop=True)  # pairing by scenario_id drops the missing ones from the tests
+    df, failed = split_failed_episodes(df)  # pairing by scenario_id drops the missing ones from the tests
+    if not len(df):
+        raise RuntimeError(f"{out.name}: no episode could be run (first error: {failed[0] if failed else '?'})")
     check_episodes(df, f"{out.name}/episodes.csv")
     atomic_write_text(out / "episodes.csv", df.to_csv(index=False))
-    return {"episodes": len(df), "failed_episodes": int(broken.sum()), "failed": failed, "val_hash": split["val_hash"]}
+    return {"episodes": len(df), "failed_episodes": len(failed), "failed": failed, "val_hash": split["val_hash"]}
 
 
 def obs_cell(p: ObsParams, run_dir: Path, out: Path, context: Mapping[str, Any]) -> dict[str, Any]:

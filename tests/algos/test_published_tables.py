@@ -69,7 +69,7 @@ def test_each_files_training_set_is_checked_against_the_redrawn_split(shared_sce
                                      scenario_set_hash([Path(train[0])]), None)):
         policy = _policy(False, PAPER.obs_dim, PAPER.observation_layout)
         policy.train_scenario_set_hash = recorded
-        files[("ppo_lag", False, seed)] = save_policy(policy, tmp_path / f"womd-ppo_lag-base-s{seed}.pt")
+        files[("ppo_lag", False, seed)] = (save_policy(policy, tmp_path / f"womd-ppo_lag-base-s{seed}.pt"), policy)
     published_tables._check_training_set(files, train)
     out, err = capsys.readouterr()
     assert "womd-ppo_lag-base-s0.pt: trained on the split's training side" in out
