@@ -1,7 +1,7 @@
 """Training data that generalizes (issue 43): which scenes, how many, every logged vehicle a task.
 
     python benchmarks/learning/generalization_study.py [--plan] [--points real35 real70 ...] [--seeds 0 1]
-        [--steps 1200000] [--agents ppo_lag [s-ppo_lag]] [--cost-limit 3] [--val-egos K] [--data-jobs 2]
+        [--steps 1200000] [--agents ppo_lag [s-ppo_lag]] [--cost-limit 1] [--val-egos K] [--data-jobs 2]
         [--out reports/generalization]
 
 PPOLag (S-PPOLag with `--agents ppo_lag s-ppo_lag`) under the real preset's settings (`harness.spec._real`:
@@ -28,6 +28,7 @@ import argparse
 import concurrent.futures as cf
 import json
 import multiprocessing
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -168,7 +169,16 @@ def point_env(data: dict, args: argparse.Namespace) -> dict:
         env["egos"] = data["egos"]
     if data["weights"]:
         env["sampling_weights"] = data["weights"]
+    if args.train_corruption:
+        env["corruption"] = args.train_corruption
     return env
+
+
+def run_label(point: Point, args: argparse.Namespace) -> str:
+    """The point's folder and row name: its own, or `NAME+corrupted-SPEC` when it trains under corruptions."""
+    if not args.train_corruption:
+        return point.name
+    return f"{point.name}+corrupted-{re.sub(r'[^A-Za-z0-9.]+', '_', args.train_corruption).strip('_')}"
 
 
 def bench_args(args: argparse.Namespace) -> argparse.Namespace:
@@ -187,17 +197,18 @@ def make_runs(points: list[Point], data: dict[str, dict], args: argparse.Namespa
         for p in points:
             for agent in agents:
                 cfg: TrainConfig = make_config(agent, seed, point_env(data[p.name], args), bench_args(args))
-                out.append((p, (agent, seed, cfg, args.out / "runs" / p.name / agent.slug / f"seed{seed}")))
+                out.append((p, (agent, seed, cfg, args.out / "runs" / run_label(p, args) / agent.slug / f"seed{seed}")))
     return out
 
 
-def run_row(point: Point, data: dict, agent, seeds: list[int], evals: dict, run_dirs: list[Path]) -> dict:
+def run_row(point: Point, data: dict, agent, seeds: list[int], evals: dict, run_dirs: list[Path],
+            label: str | None = None) -> dict:
     """One table row: the point, its tasks, the agent's metrics per split (mean over seeds), training cost, time."""
     from srpl_sumo.algos.train_cost import train_cost
 
     splits = sorted({k[2] for k in evals})
     table = results_table([agent], seeds, evals, splits)
-    row = {"point": point.name, "kind": point.kind, "training tasks": len(data["tasks"]), "agent": agent.label,
+    row = {"point": label or point.name, "kind": point.kind, "training tasks": len(data["tasks"]), "agent": agent.label,
            "seeds": sum((d / "final.pt").is_file() for d in run_dirs)}
     row.update(table.iloc[0].to_dict() if len(table) else {})
     costs = [c["mean"] for c in (train_cost(d / "progress.csv") for d in run_dirs) if c]
@@ -315,6 +326,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=ROOT / "reports" / "generalization")
     p.add_argument("--plan", action="store_true", help="print the points and their training tasks, then stop")
     p.add_argument("--no-eval", action="store_true", help="data and training only")
+    p.add_argument("--train-corruption", default="", metavar="SPEC",
+                   help="train every point under these sensor corruptions (the env's corruption=, e.g. random:all; "
+                        "docs/corruptions.md): runs and rows are named POINT+corrupted-SPEC; evaluation stays clean")
     p.add_argument("--stats", type=int, nargs="?", const=200, default=None, metavar="N",
                    help="print scenario stats of the split's training side beside N synthetic WOMD-like scenes "
                         "(default 200; OUT/stats.md), then stop")
@@ -329,6 +343,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --points: unknown {unknown}; choose from {', '.join(known)}", file=sys.stderr)
         return 2
     points = [known[n] for n in dict.fromkeys(args.points or known)]
+    if args.train_corruption:
+        from srpl_sumo.env.corruptions.spec import parse_corruption
+
+        try:
+            parse_corruption(args.train_corruption, "generalization_study", "--train-corruption")
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     scenes = real_scenes(args)
     if args.stats is not None:
         print(stats_side_by_side(scenes, args.stats, args.out))
@@ -356,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
         evals = evaluate_all(mine, splits, "reactive", "metadrive", "paper")
         for agent in dict.fromkeys(a for a, _, _, _ in mine):
             dirs = [d for a, _, _, d in mine if a == agent]
-            rows.append(run_row(p, data[p.name], agent, args.seeds, evals, dirs))
+            rows.append(run_row(p, data[p.name], agent, args.seeds, evals, dirs, run_label(p, args)))
     table = pd.DataFrame(rows)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "generalization.csv", table.to_csv(index=False))
