@@ -11,7 +11,8 @@ then its final deterministic policy drives the 19 validation scenes and, zero-sh
 in `OUT/runs/<algo>-d<d>/seed<k>/` (bench_learning.py's layout): rerun to resume; several invocations with other
 grids or seeds may share one OUT (each report covers every run found there, finished or not).
 
-Per run the report gives: training cost over the second half against d, whether the constraint bound (PPOLag and
+Per run the report gives: training SR and cost over the second half and over the last 3 epochs (`final`, Table I's
+training-cost window), training cost against d, whether the constraint bound (PPOLag and
 the other Lagrangian learners: the multiplier above 0 in every epoch of the second half; CPO: the share of epochs
 whose step was the cost-only recovery step or a projected one with nu > 0), validation SR / OOR / cost / RC,
 nuScenes SR / cost, and validation over training cost. Plots: validation SR against validation cost (one point per
@@ -34,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 import bench_learning as bl
 
 from srpl_sumo.algos.registry import ALGORITHMS
+from srpl_sumo.algos.train_cost import TRAIN_COST_EPOCHS
 from srpl_sumo.report.tables import render_frame_markdown as markdown
 from srpl_sumo.utils.io import atomic_write_text
 
@@ -74,6 +76,10 @@ def training_summary(progress: Path, d: float | None) -> dict:
     out = {"steps": int(df["env_steps"].max()), "epochs": len(df),
            "train SR": float(half["charts/episode_success"].mean()),
            "train cost": float(half["costs/episode_cost"].mean())}
+    last = df.tail(TRAIN_COST_EPOCHS)  # where the run ended: Table I's training-cost window (algos.train_cost)
+    weights = last["charts/episodes"].clip(lower=1) if "charts/episodes" in last else pd.Series(1.0, last.index)
+    out["final train SR"] = float((last["charts/episode_success"] * weights).sum() / weights.sum())
+    out["final train cost"] = float((last["costs/episode_cost"] * weights).sum() / weights.sum())
     if "charts/kl" in df:  # a learner's step size: P3O's runaway showed here first (docs/real_womd.md)
         out["median KL"], out["max KL"] = float(df["charts/kl"].median()), float(df["charts/kl"].max())
     if d is not None:
