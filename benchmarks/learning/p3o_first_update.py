@@ -16,7 +16,7 @@ advantages before normalisation, Jc, d, the initial and updated networks, the KL
 (`replay_update`; the form that trained must give its KL exactly) and runs OmniSafe 0.5.0's own P3O `_update()` on
 it in the OmniSafe peer venv (`benchmarks/peers/omnisafe_peer/p3o_update.py`), and prints the KLs in one table:
 
-    python benchmarks/learning/p3o_first_update.py --cost-limit 1 --epochs 1 --omnisafe --out /tmp/p3o-omni-d1
+    python benchmarks/learning/p3o_first_update.py --cost-limit 1 --epochs 1 --omnisafe --out runs/p3o_omni/omnisafe-d1
 """
 
 from __future__ import annotations
