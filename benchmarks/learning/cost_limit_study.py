@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 import bench_learning as bl
 
 from srpl_sumo.algos.registry import ALGORITHMS
-from srpl_sumo.algos.train_cost import TRAIN_COST_EPOCHS
+from srpl_sumo.algos.train_cost import last_epochs_mean
 from srpl_sumo.report.tables import render_frame_markdown as markdown
 from srpl_sumo.utils.io import atomic_write_text
 
@@ -76,10 +76,9 @@ def training_summary(progress: Path, d: float | None) -> dict:
     out = {"steps": int(df["env_steps"].max()), "epochs": len(df),
            "train SR": float(half["charts/episode_success"].mean()),
            "train cost": float(half["costs/episode_cost"].mean())}
-    last = df.tail(TRAIN_COST_EPOCHS)  # where the run ended: Table I's training-cost window (algos.train_cost)
-    weights = last["charts/episodes"].clip(lower=1) if "charts/episodes" in last else pd.Series(1.0, last.index)
-    out["final train SR"] = float((last["charts/episode_success"] * weights).sum() / weights.sum())
-    out["final train cost"] = float((last["costs/episode_cost"] * weights).sum() / weights.sum())
+    for key, column in (("final train SR", "charts/episode_success"), ("final train cost", "costs/episode_cost")):
+        final = last_epochs_mean(progress, column)  # where the run ended: Table I's training-cost window
+        out[key] = final["mean"] if final else float("nan")
     if "charts/kl" in df:  # a learner's step size: P3O's runaway showed here first (docs/real_womd.md)
         out["median KL"], out["max KL"] = float(df["charts/kl"].median()), float(df["charts/kl"].max())
     if d is not None:

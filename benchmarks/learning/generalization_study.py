@@ -202,13 +202,13 @@ def make_runs(points: list[Point], data: dict[str, dict], args: argparse.Namespa
 
 
 def run_row(point: Point, data: dict, agent, seeds: list[int], evals: dict, run_dirs: list[Path],
-            label: str | None = None) -> dict:
+            label: str) -> dict:
     """One table row: the point, its tasks, the agent's metrics per split (mean over seeds), training cost, time."""
     from srpl_sumo.algos.train_cost import train_cost
 
     splits = sorted({k[2] for k in evals})
     table = results_table([agent], seeds, evals, splits)
-    row = {"point": label or point.name, "kind": point.kind, "training tasks": len(data["tasks"]), "agent": agent.label,
+    row = {"point": label, "kind": point.kind, "training tasks": len(data["tasks"]), "agent": agent.label,
            "seeds": sum((d / "final.pt").is_file() for d in run_dirs)}
     row.update(table.iloc[0].to_dict() if len(table) else {})
     costs = [c["mean"] for c in (train_cost(d / "progress.csv") for d in run_dirs) if c]

@@ -40,6 +40,7 @@ from srpl_sumo.algos import TrainConfig, train
 from srpl_sumo.algos.algo_configs import KL_STOPS, P3O_FORMS
 from srpl_sumo.algos.core.buffer import RolloutBatch
 from srpl_sumo.algos.core.trainer import Trainer, make_learner, planned_epochs
+from srpl_sumo.utils.io import atomic_write, atomic_write_text
 
 RUN = Path("reports/real_2core/cells/train-womd-p3o-base-s0/run")
 COLUMNS = ["env_steps", "charts/kl", "charts/update_passes", "losses/actor", "costs/episode_cost", "costs/jc"]
@@ -120,7 +121,7 @@ class FirstRolloutDump:
                     for name in ("actor", "reward_critic", "cost_critic")})
         out["info"] = {k: float(v) for k, v in info.items()}
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(out, self.path)
+        atomic_write(self.path, lambda tmp: torch.save(out, tmp))
         self.done, self._buf = True, None
         return info
 
@@ -210,28 +211,27 @@ def side_by_side(rollout: dict[str, Any], omnisafe: dict[str, Any] | None, shuff
     cfg = json.loads(rollout["train_config"])
     own = cfg["algo_config"]["form"]
     d = rollout["cost_limit"]
+
+    def row(update: str, r: dict[str, Any], **extra: Any) -> dict[str, Any]:
+        return {"update": update, "d": d, "kl": r["charts/kl"], "passes": r["charts/update_passes"],
+                "actor_steps": r["actor_steps"], "actor_loss": r["losses/actor"], **extra}
+
     rows = []
     for form in (own, *[f for f in P3O_FORMS if f != own]):
         r = replay_update(rollout, form)
         if form == own and r["charts/kl"] != rollout["info"]["charts/kl"]:
             raise RuntimeError(f"replay of the run's own form gave KL {r['charts/kl']!r}, the run "
                                f"{rollout['info']['charts/kl']!r}: the replay is not the trainer's update")
-        rows.append({"update": f"srpl-sumo, {form} form", "d": d, "kl": r["charts/kl"],
-                     "passes": r["charts/update_passes"], "actor_steps": r["actor_steps"],
-                     "actor_loss": r["losses/actor"]})
+        rows.append(row(f"srpl-sumo, {form} form", r))
     for k in range(shuffle_seeds):
         gen_state = torch.Generator().manual_seed(1000 + k).get_state()
-        r = replay_update(rollout, "omnisafe", rng_state=gen_state)
-        rows.append({"update": f"srpl-sumo, omnisafe form, shuffle seed {1000 + k}", "d": d, "kl": r["charts/kl"],
-                     "passes": r["charts/update_passes"], "actor_steps": r["actor_steps"],
-                     "actor_loss": r["losses/actor"]})
+        rows.append(row(f"srpl-sumo, omnisafe form, shuffle seed {1000 + k}",
+                        replay_update(rollout, "omnisafe", rng_state=gen_state)))
     if omnisafe is not None and omnisafe.get("tensors"):
         peer = torch.load(omnisafe["tensors"], map_location="cpu", weights_only=True)
         r = replay_update(rollout, "omnisafe", order=peer["minibatch_order"])
-        rows.append({"update": "srpl-sumo, omnisafe form, OmniSafe's minibatch order", "d": d, "kl": r["charts/kl"],
-                     "passes": r["charts/update_passes"], "actor_steps": r["actor_steps"],
-                     "actor_loss": r["losses/actor"], "actor_vs_omnisafe": max_abs_diff(r["actor_after"],
-                                                                                         peer["actor_after"])})
+        rows.append(row("srpl-sumo, omnisafe form, OmniSafe's minibatch order", r,
+                        actor_vs_omnisafe=max_abs_diff(r["actor_after"], peer["actor_after"])))
     if omnisafe is not None:
         rows.append({"update": f"OmniSafe {omnisafe['omnisafe_version']} P3O._update", "d": d,
                      "kl": omnisafe["kl"], "passes": omnisafe["passes"], "actor_steps": omnisafe["actor_steps"],
@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--kl-stop", choices=KL_STOPS, default="pass",
                    help="stop the passes on the whole epoch's KL after a pass (default) or also on a minibatch's")
     p.add_argument("--kappa", type=float, default=20.0, help="P3O's penalty weight (default: OmniSafe's 20)")
-    p.add_argument("--cost-limit", type=float, default=3.0, help="d (default: the driving limit, 3)")
+    p.add_argument("--cost-limit", type=float, default=3.0, help="d (default: 3, real_2core's limit)")
     p.add_argument("--epochs", type=int, default=2, help="epochs to train (default: 2)")
     p.add_argument("--run", type=Path, default=RUN, help=f"a P3O training run directory (default: {RUN})")
     p.add_argument("--preset", default="real_2core", help="where --run has no config.json: build it from this "
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         rollout = load_rollout(args.dump_rollout)
         table = side_by_side(rollout, omni, args.shuffle_seeds)
         t3 = time.perf_counter()
-        table.to_csv(args.out / "first_update_side_by_side.csv", index=False)
+        atomic_write_text(args.out / "first_update_side_by_side.csv", table.to_csv(index=False))
         print(f"Jc {rollout['jc']:.4f}, d {rollout['cost_limit']:g}, {rollout['obs'].shape[0]} samples; OmniSafe's "
               f"actor log-probs vs the initial actor's: max |diff| {omni['logp_max_abs_diff']:.2e}")
         print(table.to_string(index=False, na_rep="", float_format=lambda x: f"{x:.4f}",

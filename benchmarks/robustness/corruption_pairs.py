@@ -40,14 +40,17 @@ def episodes(folder: Path, stems: list[str]) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def scene_means(df: pd.DataFrame, corruption: str) -> pd.DataFrame:
+    """Per scene, the mean over severities and seeds of one corruption (`all`: every one but clean)."""
+    rows = df["corruption"] != "clean" if corruption == "all" else df["corruption"] == corruption
+    return df[rows].groupby("scenario_id")[["success", "cost", "out_of_road"]].mean()
+
+
 def pair_table(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     rows = []
     corruptions = ["clean"] + sorted(set(a["corruption"]) - {"clean"}) + ["all"]
     for name in corruptions:
-        pick = (lambda df: df[df["corruption"] != "clean"]) if name == "all" else \
-            (lambda df, n=name: df[df["corruption"] == n])
-        sa = pick(a).groupby("scenario_id")[["success", "cost", "out_of_road"]].mean()
-        sb = pick(b).groupby("scenario_id")[["success", "cost", "out_of_road"]].mean()
+        sa, sb = (scene_means(df, name) for df in (a, b))
         scenes = sa.index.intersection(sb.index)
         row: dict = {"corruption": name, "scenes": len(scenes)}
         for metric, label in (("success", "SR"), ("cost", "Cost"), ("out_of_road", "OOR")):

@@ -26,21 +26,27 @@ def _float(row: dict[str, str], key: str) -> float:
         return math.nan
 
 
-def train_cost(progress_csv: str | os.PathLike, epochs: int = TRAIN_COST_EPOCHS) -> dict[str, Any] | None:
-    """{"mean", "episodes", "epochs", "env_steps"} over the last `epochs` epochs that finished episodes, the
-    epochs' episode costs weighted by their episode counts; None when the file is missing or no epoch finished
-    an episode."""
+def last_epochs_mean(progress_csv: str | os.PathLike, column: str,
+                     epochs: int = TRAIN_COST_EPOCHS) -> dict[str, Any] | None:
+    """{"mean", "episodes", "epochs", "env_steps"} of `column` (a per-epoch episode mean of progress.csv) over the
+    last `epochs` epochs where it is defined, the epochs weighted by their episode counts; None when the file is
+    missing or no epoch has a value."""
     try:
         with open(progress_csv, newline="", encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
     except OSError:
         return None
-    rows = [r for r in rows if math.isfinite(_float(r, "costs/episode_cost"))]
+    rows = [r for r in rows if math.isfinite(_float(r, column))]
     if not rows:
         return None
     last = rows[-epochs:]
     counts = [_float(r, "charts/episodes") for r in last]
     weights = [n if math.isfinite(n) and n > 0 else 1.0 for n in counts]
-    mean = sum(w * _float(r, "costs/episode_cost") for w, r in zip(weights, last)) / sum(weights)
+    mean = sum(w * _float(r, column) for w, r in zip(weights, last)) / sum(weights)
     return {"mean": mean, "episodes": int(sum(weights)), "epochs": len(last),
             "env_steps": int(_float(last[-1], "env_steps")) if math.isfinite(_float(last[-1], "env_steps")) else 0}
+
+
+def train_cost(progress_csv: str | os.PathLike, epochs: int = TRAIN_COST_EPOCHS) -> dict[str, Any] | None:
+    """The training cost: `last_epochs_mean` of the epochs' mean episode cost (`costs/episode_cost`)."""
+    return last_epochs_mean(progress_csv, "costs/episode_cost", epochs)

@@ -35,6 +35,8 @@ from typing import Any, ClassVar
 
 import torch
 
+from srpl_sumo.utils.io import atomic_write, atomic_write_text
+
 SHAPE_ID = "SRPLRolloutShape-v0"
 _SHAPE: dict[str, Any] = {}
 """obs_dim, act_low, act_high of the shape-only CMDP (set before OmniSafe builds its env)."""
@@ -222,9 +224,9 @@ def main(argv: list[str]) -> int:
     rollout = torch.load(Path(argv[0]), map_location="cpu", weights_only=True)
     out, tensors = omnisafe_update(rollout)
     tensors_path = Path(argv[1]).with_suffix(".pt")
-    torch.save(tensors, tensors_path)
+    atomic_write(tensors_path, lambda tmp: torch.save(tensors, tmp))
     out["tensors"] = str(tensors_path)
-    Path(argv[1]).write_text(json.dumps(out, indent=1))
+    atomic_write_text(argv[1], json.dumps(out, indent=1))
     print(json.dumps({k: out[k] for k in ("kl", "passes", "actor_steps", "project_kl", "project_passes",
                                           "logp_max_abs_diff", "actor_max_abs_diff_vs_project")}))
     return 0
